@@ -1,0 +1,130 @@
+"""Dam break: a water column of width a and height 2a collapsing along a tank floor.
+
+Source: Martin, J.C. & Moyce, W.J. (1952) Phil. Trans. R. Soc. A 244:312-324,
+the n^2 = 2 case (a = 2.25 in = 0.05715 m), front position in Table 2; the MPS
+curve of Koshizuka & Oka (1996) for comparison. The column stands against
+the low-x wall and spans the tank's full width in y (a few spacings, side
+walls on both sides), so the flow is quasi-2D.
+
+Series: t, front position z (m), T = t sqrt(2g/a), Z = z/a, kinetic energy,
+fluid particles outside the tank. Summary: RMS relative error of Z(T)
+against Table 2 over the table's range.
+
+Run time on 2 CPU cores: ``ci`` (a/d = 12, ~2k particles) under a minute;
+``fine`` (a/d = 24) a few minutes; ``wall`` (a/d = 16, to T = 8, the surge
+hits the far wall) about two minutes; ``peer`` (the common peer case of the
+speed issue, 54k fluid particles) tens of minutes.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tmps import geometry
+from tmps.config import param
+from tmps.data import koshizuka_oka_front, martin_moyce_front
+from tmps.errors import ConfigError
+from tmps.simulation import Layout
+from tmps.state import Kind
+
+
+@dataclass(frozen=True)
+class Params:
+    column_width: float = param(0.05715, "m", 0.005, 10.0, doc="a: column width along x")
+    column_height: float = param(0.1143, "m", 0.005, 20.0, doc="column height (2a for n^2 = 2)")
+    tank_length: float = param(0.28575, "m", 0.01, 100.0, doc="tank length along x (5a)")
+    tank_height: float = param(0.13, "m", 0.01, 100.0, doc="side-wall height (2.27a)")
+    width: float = param(0.0, "m", 0.0, 100.0,
+                         doc="tank width in y; 0 means width_spacings * d")
+    column_span: float = param(0.0, "m", 0.0, 100.0,
+                               doc="column extent in y; 0 means the full tank width")
+    width_spacings: int = param(4, "", 1, 1000, doc="tank width in spacings when width = 0")
+
+
+DEFAULTS = {"output": {"interval": 0.02, "series_interval": 0.0025}}
+
+A = 0.05715
+PRESETS = {
+    "ci": {"numerics": {"spacing": A / 12}, "run": {"t_end": 0.19}},
+    "fine": {"numerics": {"spacing": A / 24}, "run": {"t_end": 0.19}},
+    "wall": {"numerics": {"spacing": A / 16}, "scene": {"tank_height": 4 * A}, "run": {"t_end": 0.45}},
+    "peer": {"numerics": {"spacing": 0.01, "dt_max": 2e-3},
+             "scene": {"column_width": 0.3, "column_height": 0.6, "tank_length": 1.6,
+                       "tank_height": 0.8, "width": 0.31, "column_span": 0.30},
+             "output": {"interval": 0.05, "series_interval": 0.005}, "run": {"t_end": 0.4}},
+}
+
+
+def _tank_width(cfg) -> float:
+    s = cfg.scene
+    return s.width if s.width > 0 else s.width_spacings * cfg.numerics.spacing
+
+
+def validate(cfg) -> None:
+    s, d = cfg.scene, cfg.numerics.spacing
+    if s.column_width > s.tank_length:
+        raise ConfigError(f"scene.column_width = {s.column_width} m exceeds scene.tank_length = {s.tank_length} m")
+    if s.column_height > s.tank_height:
+        raise ConfigError(f"scene.column_height = {s.column_height} m exceeds scene.tank_height = {s.tank_height} m")
+    if s.column_span > _tank_width(cfg):
+        raise ConfigError(f"scene.column_span = {s.column_span} m exceeds the tank width {_tank_width(cfg)} m")
+    if s.column_width < 4 * d or s.column_height < 4 * d:
+        raise ConfigError(f"numerics.spacing = {d} m: the column needs at least 4 spacings each way "
+                          f"(allowed spacing <= {min(s.column_width, s.column_height) / 4:.4g} m)")
+
+
+def build(cfg) -> Layout:
+    s, d = cfg.scene, cfg.numerics.spacing
+    w = _tank_width(cfg)
+    span = s.column_span if s.column_span > 0 else w
+    walls = geometry.tank((s.tank_length, w, s.tank_height), d)
+    fluid = geometry.fluid_block((0.0, 0.0, 0.0), (s.column_width, span, s.column_height), d)
+    x, kind, normal = geometry.assemble(walls, fluid)
+    margin = 4 * d
+    lo = (-margin, -margin, -margin)
+    hi = (s.tank_length + margin, w + margin, s.tank_height + 2 * s.column_height)
+    return Layout(x=x, kind=kind, normal=normal, lo=lo, hi=hi,
+                  extra={"a": s.column_width, "tank": (s.tank_length, w, s.tank_height)})
+
+
+def front(x: np.ndarray, d: float) -> float:
+    """Surge front: the farthest fluid particle in the lowest 1.5 spacings, plus d/2."""
+    low = x[:, 2] < 1.5 * d
+    return float(x[low, 0].max() + 0.5 * d) if low.any() else 0.0
+
+
+def measure(sim) -> dict:
+    a = sim.particles.to_numpy(("x", "v", "kind"))
+    f = a["kind"] == Kind.FLUID
+    x, v = a["x"][f], a["v"][f]
+    d = sim.derived.d
+    lx, ly, _ = sim.layout.extra["tank"]
+    aw = sim.layout.extra["a"]
+    g = float(np.linalg.norm(sim.derived.gravity))
+    z = front(x, d)
+    outside = int(np.sum((x[:, 0] < 0) | (x[:, 0] > lx) | (x[:, 1] < 0) | (x[:, 1] > ly) | (x[:, 2] < 0)))
+    return {"t": sim.t, "front": z, "T": sim.t * np.sqrt(2 * g / aw), "Z": z / aw,
+            "kinetic_energy": 0.5 * sim.cfg.fluid.density * d**3 * float(np.sum(v * v)),
+            "outside": outside}
+
+
+def front_error(T_sim, Z_sim, T_ref, Z_ref) -> float:
+    """RMS of (Z_sim - Z_ref)/Z_ref at the reference times the run covers."""
+    m = T_ref <= T_sim.max() + 1e-12
+    if not m.any():
+        return float("nan")
+    Zi = np.interp(T_ref[m], T_sim, Z_sim)
+    return float(np.sqrt(np.mean(((Zi - Z_ref[m]) / Z_ref[m]) ** 2)))
+
+
+def summarize(series, cfg, layout) -> dict:
+    T, Z = series["T"], series["Z"]
+    Tm, Zm = martin_moyce_front()
+    Tk, Zk = koshizuka_oka_front()
+    err_mm = front_error(T, Z, Tm, Zm)
+    err_ko = front_error(T, Z, Tk, Zk)
+    covered = int(np.sum(Tm <= T.max() + 1e-12))
+    return {"front_rms_error_martin_moyce": err_mm, "front_rms_error_koshizuka_oka": err_ko,
+            "reference_points_covered": covered, "reference_points": len(Tm),
+            "max_outside": int(series["outside"].max()), "T_end": float(T.max()),
+            "headline": f"front RMS error {100 * err_mm:.1f}% vs Martin & Moyce ({covered}/{len(Tm)} points)"}

@@ -1,0 +1,116 @@
+"""``tmps`` command line: run, check, bench, scenes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import TmpsError
+
+
+def _overrides(args) -> list[dict]:
+    from .config import parse_assignment
+
+    over = [parse_assignment(s) for s in (args.set or [])]
+    if getattr(args, "t_end", None) is not None:
+        over.append({"run": {"t_end": args.t_end}})
+    if getattr(args, "precision", None):
+        over.append({"numerics": {"precision": args.precision}})
+    return over
+
+
+def cmd_run(args) -> int:
+    from . import backend, runner, scene as scene_mod
+
+    sc = scene_mod.load(args.scene)
+    cfg = sc.config(args.preset, _overrides(args))
+    out = Path(args.out or f"runs/{sc.name}_{args.preset}")
+    backend.init(args.arch, cfg.numerics.precision)
+    info = runner.run(sc, cfg, out, progress=not args.no_progress)
+    summary = info.get("summary", {})
+    headline = summary.get("headline", "")
+    print(f"{sc.name} {args.preset}: {info['t']:.4g} s simulated in {info['steps']} steps, "
+          f"{info['wall_s']:.1f} s wall, {info['particles']['total']} particles "
+          f"({info['particle_steps_per_s']:.3g} particle-steps/s), mean CG {info['cg_iterations_mean']:.1f} it"
+          f"{'; ' + headline if headline else ''} -> {out}")
+    return 0
+
+
+def cmd_check(args) -> int:
+    from . import scene as scene_mod
+    from .config import derive
+
+    sc = scene_mod.load(args.scene)
+    cfg = sc.config(args.preset, _overrides(args))
+    d = derive(cfg)
+    print(f"{sc.name} {args.preset}: ok (d = {d.d} m, re = {d.re_n:.4g}/{d.re_lap:.4g} m, n0 = {d.n0:.4f}, "
+          f"t_end = {cfg.run.t_end} s)")
+    return 0
+
+
+def cmd_scenes(args) -> int:
+    from . import scene as scene_mod
+
+    for name in scene_mod.available():
+        sc = scene_mod.load(name)
+        first = sc.doc.splitlines()[0] if sc.doc else ""
+        print(f"{name:14s} presets: {', '.join(sc.presets):24s} {first}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from . import bench
+
+    return bench.main(args)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="tmps", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    def scene_args(p):
+        p.add_argument("scene", help="scene name (scenes/NAME.py) or path to a scene file")
+        p.add_argument("--preset", default="ci", help="preset of the scene (default: ci)")
+        p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                       help="override one parameter, e.g. --set numerics.spacing=0.005 (repeatable)")
+        p.add_argument("--t-end", type=float, dest="t_end", help="simulated end time, s")
+        p.add_argument("--precision", choices=("f32", "f64"), help="floating-point precision")
+
+    p = sub.add_parser("run", help="run a scene and write its output folder")
+    scene_args(p)
+    p.add_argument("--out", help="output folder (default runs/SCENE_PRESET)")
+    p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"), help="Taichi backend (default cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("check", help="validate a scene's configuration without running it")
+    scene_args(p)
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("scenes", help="list the scenes and their presets")
+    p.set_defaults(func=cmd_scenes)
+
+    p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
+    p.add_argument("what", choices=("dam_break", "grid", "precision", "all"), help="which benchmark")
+    p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
+    p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")
+    p.add_argument("--quick", action="store_true", help="shorter runs (for a smoke check)")
+    p.set_defaults(func=cmd_bench)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except TmpsError as err:
+        print(f"tmps: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("tmps: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,279 @@
+"""Strict, typed run configuration.
+
+Every parameter is a dataclass field declared with :func:`param`: a type, a
+unit, an allowed range (or a set of choices) and a one-line meaning. Loading
+refuses unknown keys, wrong types and out-of-range values with one line that
+names the parameter, the value and what is allowed, before any kernel
+compiles. Values that follow from others (effective radii in metres, n0,
+lambda, the Laplacian coefficient, the neighbour-list radius) are derived in
+one place, :func:`derive`, and saved with the run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import ConfigError
+
+
+def param(default, unit: str = "", lo=None, hi=None, choices=None, doc: str = "",
+          lo_open: bool = False, hi_open: bool = False):
+    """A config field with its unit, allowed range or choices, and meaning."""
+    meta = dict(unit=unit, lo=lo, hi=hi, choices=choices, doc=doc, lo_open=lo_open, hi_open=hi_open)
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# --------------------------------------------------------------------------- sections
+
+
+@dataclass(frozen=True)
+class Fluid:
+    density: float = param(1000.0, "kg/m^3", 1.0, 1e5, doc="liquid density rho_l")
+    viscosity: float = param(1.0e-6, "m^2/s", 0.0, 1.0, doc="kinematic viscosity nu")
+
+
+@dataclass(frozen=True)
+class Physics:
+    gravity: tuple = param((0.0, 0.0, -9.81), "m/s^2", -100.0, 100.0,
+                           doc="gravity vector (any direction: the channel tilts it)")
+
+
+@dataclass(frozen=True)
+class Numerics:
+    spacing: float = param(0.01, "m", 1e-4, 1.0, doc="particle spacing d = l0")
+    re_density: float = param(2.1, "d", 1.5, 4.0,
+                              doc="effective radius of number density and gradient, in spacings")
+    re_laplacian: float = param(2.1, "d", 1.5, 4.0, doc="effective radius of the Laplacian, in spacings")
+    neighbor_skin: float = param(0.4, "d", 0.0, 2.0,
+                                 doc="extra neighbour-list radius covering the motion inside one step")
+    grid: str = param("dense", choices=("dense", "sparse"),
+                      doc="cell grid: dense counting sort (particles sorted by cell) or sparse pointer blocks")
+    courant: float = param(0.2, "", 0.0, 1.0, lo_open=True, doc="Courant number C = u_max dt / d")
+    viscous_number: float = param(0.1, "", 0.0, 0.5, lo_open=True, doc="viscous limit dt <= k d^2 / nu")
+    force_number: float = param(0.25, "", 0.0, 1.0, lo_open=True,
+                                doc="body-force limit dt <= k sqrt(d / |g|)")
+    dt_max: float = param(1e-3, "s", 0.0, 1.0, lo_open=True, doc="upper cap on the adaptive time step")
+    surface_threshold: float = param(0.97, "", 0.5, 1.0, hi_open=True,
+                                     doc="free surface where n* < beta n0 (then p = 0, Dirichlet)")
+    source: str = param("density", choices=("density", "mixed"),
+                        doc="PPE source: number density (Koshizuka-Oka) or mixed divergence + density (Tanaka-Masunaga)")
+    relaxation: float = param(1.0, "", 0.0, 1.0, lo_open=True,
+                              doc="gamma: weight of the number-density error in the source term")
+    compressibility: float = param(1e-8, "1/Pa", 0.0, 1e-3,
+                                   doc="alpha: artificial compressibility term alpha p / dt^2 on the PPE diagonal")
+    gradient: str = param("pmin", choices=("pmin", "plain"),
+                          doc="pressure gradient with p_j - min(p) (stable) or p_j - p_i (the paper's form)")
+    clamp_negative_pressure: bool = param(True, doc="set negative PPE solutions to 0 before the gradient")
+    collision_distance: float = param(0.5, "d", 0.0, 1.0, hi_open=True,
+                                      doc="K&O collision: pairs closer than this approach no further (0 turns it off)")
+    collision_restitution: float = param(0.2, "", 0.0, 1.0, doc="restitution of the K&O particle collision")
+    cg_tol: float = param(1e-6, "", 1e-14, 1e-1, doc="Jacobi-PCG relative residual |r| / |b|")
+    cg_max_iter: int = param(2000, "", 1, 100000, doc="Jacobi-PCG iteration cap (not converging stops the run)")
+    precision: str = param("f64", choices=("f32", "f64"), doc="floating-point precision of every field")
+
+
+@dataclass(frozen=True)
+class Output:
+    interval: float = param(0.05, "s", 0.0, 1e4, lo_open=True, doc="simulated time between particle files")
+    series_interval: float = param(0.005, "s", 0.0, 1e4, lo_open=True,
+                                   doc="simulated time between rows of series.csv")
+    vtu: bool = param(True, doc="write particles/NNNNNN.vtu and particles.pvd")
+
+
+@dataclass(frozen=True)
+class Run:
+    t_end: float = param(1.0, "s", 0.0, 1e5, lo_open=True, doc="simulated end time")
+    max_steps: int = param(0, "", 0, 10**9, doc="stop after this many steps (0: no limit)")
+
+
+SECTIONS = {"fluid": Fluid, "physics": Physics, "numerics": Numerics, "output": Output, "run": Run}
+
+
+@dataclass(frozen=True)
+class Config:
+    fluid: Fluid
+    physics: Physics
+    numerics: Numerics
+    output: Output
+    run: Run
+    scene: Any  # the scene file's own frozen dataclass of parameters
+
+    def to_dict(self) -> dict:
+        return {k: dataclasses.asdict(getattr(self, k)) for k in (*SECTIONS, "scene")}
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def _describe_range(meta) -> str:
+    if meta["choices"] is not None:
+        return "one of " + ", ".join(repr(c) for c in meta["choices"])
+    lo, hi = meta["lo"], meta["hi"]
+    left = "(" if meta["lo_open"] else "["
+    right = ")" if meta["hi_open"] else "]"
+    unit = f" {meta['unit']}" if meta["unit"] else ""
+    return f"{left}{lo}, {hi}{right}{unit}"
+
+
+def _check_scalar(name: str, value, typ, meta):
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} = {value!r}: expected true/false")
+        return value
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name} = {value!r}: expected an integer in {_describe_range(meta)}")
+    elif typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{name} = {value!r}: expected a number in {_describe_range(meta)}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{name} = {value!r}: must be finite, in {_describe_range(meta)}")
+    elif typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{name} = {value!r}: expected {_describe_range(meta)}")
+    if meta["choices"] is not None:
+        if value not in meta["choices"]:
+            raise ConfigError(f"{name} = {value!r}: not allowed; expected {_describe_range(meta)}")
+        return value
+    lo, hi = meta["lo"], meta["hi"]
+    if lo is not None and (value < lo or (meta["lo_open"] and value == lo)):
+        raise ConfigError(f"{name} = {value!r}: out of range, allowed {_describe_range(meta)}")
+    if hi is not None and (value > hi or (meta["hi_open"] and value == hi)):
+        raise ConfigError(f"{name} = {value!r}: out of range, allowed {_describe_range(meta)}")
+    return value
+
+
+def _check_value(name: str, value, typ, meta):
+    if typ is tuple:
+        if not isinstance(value, (list, tuple)) or len(value) != 3:
+            raise ConfigError(f"{name} = {value!r}: expected a 3-vector of numbers in {_describe_range(meta)}")
+        return tuple(_check_scalar(f"{name}[{k}]", v, float, meta) for k, v in enumerate(value))
+    return _check_scalar(name, value, typ, meta)
+
+
+def build_section(cls, data: dict | None, where: str):
+    """Build dataclass ``cls`` from ``data``, refusing unknown keys and bad values."""
+    data = dict(data or {})
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping of parameters")
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(f"{where}.{unknown[0]}: unknown parameter (allowed: {', '.join(names)})")
+    values = {}
+    for f in dataclasses.fields(cls):
+        if f.name in data:
+            values[f.name] = _check_value(f"{where}.{f.name}", data[f.name], hints[f.name], f.metadata)
+    return cls(**values)
+
+
+def deep_merge(base: dict, over: dict) -> dict:
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def load(data: dict, scene_params_cls) -> Config:
+    """A :class:`Config` from a nested dict of overrides (defaults fill the rest)."""
+    if not isinstance(data, dict):
+        raise ConfigError("config: expected a mapping of sections")
+    allowed = (*SECTIONS, "scene")
+    unknown = sorted(set(data) - set(allowed))
+    if unknown:
+        raise ConfigError(f"{unknown[0]}: unknown section (allowed: {', '.join(allowed)})")
+    for key in allowed:
+        if key in data and not isinstance(data[key], dict):
+            raise ConfigError(f"{key}: expected a mapping of parameters, got {data[key]!r}")
+    sections = {k: build_section(cls, data.get(k), k) for k, cls in SECTIONS.items()}
+    scene = build_section(scene_params_cls, data.get("scene"), "scene")
+    cfg = Config(scene=scene, **sections)
+    check_consistency(cfg)
+    return cfg
+
+
+def parse_assignment(text: str) -> dict:
+    """``"numerics.spacing=0.01"`` -> ``{"numerics": {"spacing": 0.01}}`` (values parsed as JSON, else str)."""
+    import json
+
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected SECTION.KEY=VALUE")
+    key, raw = text.split("=", 1)
+    parts = key.strip().split(".")
+    if len(parts) != 2 or not all(parts):
+        raise ConfigError(f"--set {text!r}: expected SECTION.KEY=VALUE, e.g. numerics.spacing=0.01")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return {parts[0]: {parts[1]: value}}
+
+
+# --------------------------------------------------------------------------- derived values
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Values that follow from the config, computed once (lengths in metres)."""
+
+    d: float
+    re_n: float
+    re_lap: float
+    n0: float            # number density of the full lattice at re_n
+    n0_lap: float        # number density of the full lattice at re_lap
+    lam: float           # lambda of the Laplacian (eq. 9), m^2
+    lap_coef: float      # 2 D0 / (n0_lap lambda), 1/m^2
+    r_list: float        # neighbour-list radius = max(re) + skin
+    dt_visc: float       # viscous limit on dt (inf when nu = 0)
+    dt_force: float      # body-force limit on dt
+    gravity: tuple
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def derive(cfg: Config) -> Derived:
+    from .mps.reference import lattice_reference
+
+    num = cfg.numerics
+    d = num.spacing
+    n0, _ = lattice_reference(num.re_density)
+    n0_lap, lam_units = lattice_reference(num.re_laplacian)
+    lam = lam_units * d * d
+    g = cfg.physics.gravity
+    gmag = math.sqrt(sum(c * c for c in g))
+    nu = cfg.fluid.viscosity
+    return Derived(
+        d=d,
+        re_n=num.re_density * d,
+        re_lap=num.re_laplacian * d,
+        n0=n0,
+        n0_lap=n0_lap,
+        lam=lam,
+        lap_coef=2.0 * 3 / (n0_lap * lam),
+        r_list=(max(num.re_density, num.re_laplacian) + num.neighbor_skin) * d,
+        dt_visc=(num.viscous_number * d * d / nu) if nu > 0 else math.inf,
+        dt_force=(num.force_number * math.sqrt(d / gmag)) if gmag > 0 else math.inf,
+        gravity=tuple(g),
+    )
+
+
+def check_consistency(cfg: Config) -> None:
+    """Combinations no single range can catch."""
+    o = cfg.output
+    if o.series_interval > o.interval:
+        raise ConfigError(
+            f"output.series_interval = {o.series_interval} s exceeds output.interval = {o.interval} s; "
+            "series rows must be at least as frequent as particle files"
+        )

@@ -1,0 +1,1 @@
+"""Run output: atomic files, VTU/PVD particle series, series.csv, run.json."""

@@ -1,0 +1,89 @@
+"""The output folder of a run.
+
+::
+
+    run.json              resolved config, derived values, versions, arch, status, summary
+    particles/NNNNNN.vtu  live particles (meshio), point data picked by name
+    particles.pvd         the series, so ParaView opens the run in one click
+    series.csv            the scene's measurements against time
+
+Every file is written atomically (see :mod:`tmps.io.atomic`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import meshio
+import numpy as np
+
+from .atomic import atomic_path, write_json, write_text
+
+#: point arrays written to the VTU files, by name (see Particles.to_numpy)
+VTU_FIELDS = {"kind": "kind", "id": "id", "velocity": "v", "pressure": "p", "number_density": "nd"}
+
+
+class OutputDir:
+    def __init__(self, root):
+        self.root = Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+        (self.root / "particles").mkdir(exist_ok=True)
+        self.frames: list[tuple[float, str]] = []
+        self.rows: list[dict] = []
+
+    # ------------------------------------------------------------------ particles
+    def write_frame(self, particles, t: float) -> Path:
+        k = len(self.frames)
+        name = f"particles/{k:06d}.vtu"
+        arrays = particles.to_numpy(("x",) + tuple(VTU_FIELDS.values()))
+        x = arrays["x"]
+        point_data = {}
+        for out_name, src in VTU_FIELDS.items():
+            a = arrays[src]
+            point_data[out_name] = a.astype(np.int32) if a.dtype.kind in "iu" else a.astype(np.float32)
+        cells = [("vertex", np.arange(len(x), dtype=np.int64).reshape(-1, 1))]
+        mesh = meshio.Mesh(points=x.astype(np.float64), cells=cells, point_data=point_data)
+        path = self.root / name
+        with atomic_path(path) as tmp:
+            meshio.write(tmp, mesh, file_format="vtu")
+        self.frames.append((t, name))
+        self._write_pvd()
+        return path
+
+    def _write_pvd(self) -> None:
+        lines = ['<?xml version="1.0"?>',
+                 '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+                 "  <Collection>"]
+        for t, name in self.frames:
+            lines.append(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{name}"/>')
+        lines += ["  </Collection>", "</VTKFile>", ""]
+        write_text(self.root / "particles.pvd", "\n".join(lines))
+
+    # ------------------------------------------------------------------ series
+    def add_row(self, row: dict) -> None:
+        self.rows.append(row)
+
+    def flush_series(self) -> None:
+        if not self.rows:
+            return
+        buf = io.StringIO()
+        fields = list(self.rows[0])
+        w = csv.DictWriter(buf, fieldnames=fields)
+        w.writeheader()
+        for r in self.rows:
+            w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in r.items()})
+        write_text(self.root / "series.csv", buf.getvalue())
+
+    def write_run_json(self, info: dict) -> None:
+        write_json(self.root / "run.json", info)
+
+
+def read_series(path) -> dict[str, np.ndarray]:
+    """series.csv as columns of floats."""
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        return {}
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}

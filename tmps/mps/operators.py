@@ -1,0 +1,180 @@
+r"""MPS particle-interaction kernels (Koshizuka & Oka 1996; the paper's eqs. 5-10).
+
+Each kernel is free-standing and takes its fields explicitly; neighbours come
+from the CSR rows of :class:`tmps.neighbors.NeighborList` (all particles
+within ``r_list``; each kernel applies its own effective radius).
+
+Operators, with :math:`D_0 = 3`, :math:`w` of eq. (5), :math:`r_{ij} = x_j - x_i`:
+
+.. math::
+   n_i = \sum_j w(|r_{ij}|) \qquad
+   \langle \nabla p\rangle_i = \frac{D_0}{n^0}\sum_j \frac{p_j - \hat p_i}{|r_{ij}|^2} r_{ij}\, w_{ij} \qquad
+   \langle \nabla^2 \phi\rangle_i = \frac{2 D_0}{n^0 \lambda}\sum_j (\phi_j - \phi_i)\, w_{ij}
+
+:math:`\hat p_i = \min(p_i, \min_j p_j)` in the ``pmin`` form, :math:`p_i` in
+the paper's ``plain`` form. The gradient and Laplacian run over the
+particles in the pressure solve (fluid and wall); the number density counts
+every kind, dummies included.
+"""
+
+
+import taichi as ti
+
+from ..state import Kind
+
+FLUID = int(Kind.FLUID)
+WALL = int(Kind.WALL)
+DUMMY = int(Kind.DUMMY)
+
+f64x3 = ti.types.vector(3, ti.f64)  # host constants travel as f64, cast inside
+
+
+@ti.func
+def weight(r, re):
+    """Eq. (5): re/r - 1 for 0 < r < re, else 0."""
+    w = 0.0
+    if 0.0 < r < re:
+        w = re / r - 1.0
+    return w
+
+
+@ti.func
+def in_solve(kind):
+    """Kinds whose pressure is solved and which carry the gradient/Laplacian."""
+    return kind == FLUID or kind == WALL
+
+
+@ti.kernel
+def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+                      nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3, dt: float,
+                      acc: ti.template()):
+    """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid only).
+
+    ``visc_coef`` = nu * 2 D0 / (n0 lambda). Wall velocities (zero) enter the
+    Laplacian, giving the no-slip wall of K&O.
+    """
+    for i in range(n):
+        a = ti.Vector([0.0, 0.0, 0.0])
+        if info[i].kind == FLUID:
+            xi = dyn[i].x
+            vi = dyn[i].v
+            lap = ti.Vector([0.0, 0.0, 0.0])
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if in_solve(info[j].kind):
+                    lap += (dyn[j].v - vi) * weight((dyn[j].x - xi).norm(), re_lap)
+            a = visc_coef * lap + ti.cast(g, float)
+        acc[i] = a
+    for i in range(n):
+        if info[i].kind == FLUID:
+            dyn[i].v += dt * acc[i]
+            dyn[i].x += dt * dyn[i].v
+
+
+@ti.kernel
+def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+              nb_j: ti.template(), dist: float, restitution: float, dt: float, dv: ti.template()):
+    """K&O collision: fluid pairs closer than ``dist`` that still approach exchange
+    the normal momentum (1 + e)/2 of their relative velocity (equal masses); a
+    wall or dummy partner is immovable, so the fluid particle takes the whole
+    (1 + e) share. Positions follow the velocity change over dt."""
+    for i in range(n):
+        d = ti.Vector([0.0, 0.0, 0.0])
+        if info[i].kind == FLUID:
+            xi = dyn[i].x
+            vi = dyn[i].v
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                rij = dyn[j].x - xi
+                r = rij.norm()
+                if 0.0 < r < dist:
+                    e = rij / r
+                    vn = (vi - dyn[j].v).dot(e)
+                    if vn > 0.0:
+                        share = 0.5
+                        if info[j].kind != FLUID:
+                            share = 1.0
+                        d -= share * (1.0 + restitution) * vn * e
+        dv[i] = d
+    for i in range(n):
+        if info[i].kind == FLUID:
+            dyn[i].v += dv[i]
+            dyn[i].x += dt * dv[i]
+
+
+@ti.kernel
+def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+                   nb_j: ti.template(), re_n: float, n0: float, beta: float, nd: ti.template(),
+                   surface: ti.template()):
+    """n_i over all kinds; free surface where n_i < beta n0 (fluid and wall)."""
+    for i in range(n):
+        s = 0.0
+        surf = 0
+        if in_solve(info[i].kind):
+            xi = dyn[i].x
+            for k in range(nb_start[i], nb_start[i + 1]):
+                s += weight((dyn[nb_j[k]].x - xi).norm(), re_n)
+            if s < beta * n0:
+                surf = 1
+        nd[i] = s
+        surface[i] = surf
+
+
+@ti.kernel
+def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+                      nb_j: ti.template(), re_n: float, n0: float, use_pmin: ti.template(),
+                      grad: ti.template()):
+    """<grad p>_i of the fluid particles (eq. 7; pmin or plain form)."""
+    for i in range(n):
+        gvec = ti.Vector([0.0, 0.0, 0.0])
+        if info[i].kind == FLUID:
+            xi = dyn[i].x
+            pref = dyn[i].p
+            if ti.static(use_pmin):
+                for k in range(nb_start[i], nb_start[i + 1]):
+                    j = nb_j[k]
+                    if in_solve(info[j].kind) and (dyn[j].x - xi).norm() < re_n:
+                        pref = ti.min(pref, dyn[j].p)
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if in_solve(info[j].kind):
+                    rij = dyn[j].x - xi
+                    r2 = rij.norm_sqr()
+                    w = weight(ti.sqrt(r2), re_n)
+                    if w > 0.0:
+                        gvec += (dyn[j].p - pref) / r2 * w * rij
+            gvec *= 3.0 / n0
+        grad[i] = gvec
+
+
+@ti.kernel
+def correct(n: ti.i32, dyn: ti.template(), info: ti.template(), grad: ti.template(), dt: float,
+            rho: float):
+    """u' = -dt/rho grad p;  u += u';  x += dt u'."""
+    for i in range(n):
+        if info[i].kind == FLUID:
+            du = -dt / rho * grad[i]
+            dyn[i].v += du
+            dyn[i].x += dt * du
+
+
+@ti.kernel
+def health(n: ti.i32, dyn: ti.template(), info: ti.template(), lo_: f64x3, hi_: f64x3) -> f64x3:
+    """(max fluid speed, non-finite count, out-of-box count) over the live particles."""
+    lo = ti.cast(lo_, float)
+    hi = ti.cast(hi_, float)
+    vmax = 0.0
+    bad = 0
+    out = 0
+    for i in range(n):
+        if info[i].kind == FLUID:
+            x = dyn[i].x
+            v = dyn[i].v
+            s = v.norm()
+            if ti.math.isnan(s) or ti.math.isinf(s) or s > 1e30 or ti.math.isnan(x.sum()):
+                bad += 1
+            else:
+                ti.atomic_max(vmax, s)
+            if (x < lo).any() or (x > hi).any():
+                out += 1
+    return f64x3(vmax, bad, out)

@@ -1,0 +1,220 @@
+r"""The pressure Poisson equation and its Jacobi-preconditioned CG solve.
+
+For every fluid or wall particle i that is not on the free surface:
+
+.. math::
+   \underbrace{\sum_j a_{ij}(p_i - p_j)}_{-\rho\langle\nabla^2 p\rangle_i\;/\;\rho}
+   + \frac{\alpha\rho}{\Delta t^2} p_i
+   = \gamma\frac{\rho}{\Delta t^2}\frac{n^*_i - n^0}{n^0}
+     \;\Big[-\frac{\rho}{\Delta t}\langle\nabla\cdot u^*\rangle_i\Big]_{\text{mixed}}
+
+with :math:`a_{ij} = \frac{2D_0}{n^0\lambda} w(|r_{ij}|)` over fluid and wall
+neighbours j within :math:`r_e^{lap}`; a free-surface neighbour has p = 0
+(Dirichlet), so it adds to the diagonal only. ``alpha`` is the artificial
+compressibility of the issue's textbook form (units 1/Pa); ``gamma`` relaxes
+the density error. The matrix is symmetric (a_ij = a_ji) and, with a
+Dirichlet particle in every connected group or alpha > 0, positive
+definite, so CG applies. Rows are stored compactly (only real entries).
+
+The solve is Jacobi-preconditioned CG on the unknowns of the solved
+particles, warm-started from the last pressure, stopped at a relative
+residual ``|b - A p| / |b| < tol``. Dot products accumulate in float64.
+"""
+
+
+import taichi as ti
+
+from ..scan import block_count, exclusive_scan
+from .operators import in_solve, weight
+
+f64x3 = ti.types.vector(3, ti.f64)
+
+
+@ti.kernel
+def _assemble(fill: ti.template(), mixed: ti.template(), n: ti.i32, dyn: ti.template(),
+              info: ti.template(), nd: ti.template(), surface: ti.template(),
+              nb_start: ti.template(), nb_j: ti.template(), re_lap: float, re_n: float,
+              lap_coef: float, n0: float, rho: float, dt: float, alpha: float, gamma: float,
+              diag: ti.template(), rhs: ti.template(), mcount: ti.template(),
+              mstart: ti.template(), mcol: ti.template(), mval: ti.template()):
+    for i in range(n):
+        m = 0
+        base = 0
+        if ti.static(fill):
+            base = mstart[i]
+        dg = 1.0
+        b = 0.0
+        if in_solve(info[i].kind) and surface[i] == 0:
+            xi = dyn[i].x
+            dg = alpha * rho / (dt * dt)
+            div = 0.0
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if in_solve(info[j].kind):
+                    rij = dyn[j].x - xi
+                    r = rij.norm()
+                    a = lap_coef * weight(r, re_lap)
+                    if a > 0.0:
+                        dg += a
+                        if surface[j] == 0:
+                            if ti.static(fill):
+                                mcol[base + m] = j
+                                mval[base + m] = -a
+                            m += 1
+                    if ti.static(mixed):
+                        w = weight(r, re_n)
+                        if w > 0.0:
+                            div += (dyn[j].v - dyn[i].v).dot(rij) / (r * r) * w
+            b = gamma * rho / (dt * dt) * (nd[i] - n0) / n0
+            if ti.static(mixed):
+                b -= rho / dt * 3.0 / n0 * div
+        if ti.static(not fill):
+            mcount[i] = m
+        else:
+            diag[i] = dg
+            rhs[i] = b
+
+
+@ti.kernel
+def _cg_init(n: ti.i32, dyn: ti.template(), info: ti.template(), surface: ti.template(),
+             diag: ti.template(), rhs: ti.template(), mstart: ti.template(), mcol: ti.template(),
+             mval: ti.template(), r: ti.template(), z: ti.template(), q: ti.template()) -> f64x3:
+    for i in range(n):
+        if not (in_solve(info[i].kind) and surface[i] == 0):
+            dyn[i].p = 0.0
+    rz = ti.f64(0.0)
+    bb = ti.f64(0.0)
+    rr = ti.f64(0.0)
+    for i in range(n):
+        s = diag[i] * dyn[i].p
+        for k in range(mstart[i], mstart[i + 1]):
+            s += mval[k] * dyn[mcol[k]].p
+        ri = rhs[i] - s
+        zi = ri / diag[i]
+        r[i] = ri
+        z[i] = zi
+        q[i] = zi
+        rz += ti.cast(ri, ti.f64) * zi
+        bb += ti.cast(rhs[i], ti.f64) * rhs[i]
+        rr += ti.cast(ri, ti.f64) * ri
+    return f64x3(rz, bb, rr)
+
+
+@ti.kernel
+def _cg_matvec(n: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: ti.template(),
+               mval: ti.template(), q: ti.template(), aq: ti.template()) -> ti.f64:
+    """aq = A q and returns q . A q (one pass)."""
+    qaq = ti.f64(0.0)
+    for i in range(n):
+        s = diag[i] * q[i]
+        for k in range(mstart[i], mstart[i + 1]):
+            s += mval[k] * q[mcol[k]]
+        aq[i] = s
+        qaq += ti.cast(q[i], ti.f64) * s
+    return qaq
+
+
+@ti.kernel
+def _cg_update(n: ti.i32, alpha: ti.f64, dyn: ti.template(), diag: ti.template(),
+               q: ti.template(), aq: ti.template(), r: ti.template(), z: ti.template()) -> f64x3:
+    """p += alpha q; r -= alpha Aq; z = r / diag; returns (r.z, r.r, 0) (one pass)."""
+    rz = ti.f64(0.0)
+    rr = ti.f64(0.0)
+    for i in range(n):
+        dyn[i].p += alpha * q[i]
+        ri = r[i] - alpha * aq[i]
+        zi = ri / diag[i]
+        r[i] = ri
+        z[i] = zi
+        rz += ti.cast(ri, ti.f64) * zi
+        rr += ti.cast(ri, ti.f64) * ri
+    return f64x3(rz, rr, 0.0)
+
+
+@ti.kernel
+def _cg_direction(n: ti.i32, beta: ti.f64, z: ti.template(), q: ti.template()):
+    for i in range(n):
+        q[i] = z[i] + beta * q[i]
+
+
+@ti.kernel
+def _clamp_negative(n: ti.i32, dyn: ti.template()):
+    for i in range(n):
+        dyn[i].p = ti.max(dyn[i].p, 0.0)
+
+
+class PressureSolver:
+    """PPE storage (own SNode tree, grows with the matrix) and the Jacobi-PCG loop."""
+
+    def __init__(self, capacity: int, slots: int):
+        self.capacity = capacity
+        fb = ti.FieldsBuilder()
+        self.diag = ti.field(float)
+        self.rhs = ti.field(float)
+        self.r = ti.field(float)
+        self.z = ti.field(float)
+        self.q = ti.field(float)
+        self.aq = ti.field(float)
+        self.mcount = ti.field(ti.i32)
+        self.mstart = ti.field(ti.i32)
+        self.msums = ti.field(ti.i32)
+        fb.dense(ti.i, capacity).place(self.diag, self.rhs, self.r, self.z, self.q, self.aq, self.mcount)
+        fb.dense(ti.i, capacity + 1).place(self.mstart)
+        fb.dense(ti.i, block_count(capacity) + 1).place(self.msums)
+        self._tree = fb.finalize()
+        self._slot_tree = None
+        self._alloc_slots(slots)
+        self.nnz = 0
+
+    def _alloc_slots(self, slots: int):
+        if self._slot_tree is not None:
+            self._slot_tree.destroy()
+        self.slots = int(slots)
+        fb = ti.FieldsBuilder()
+        self.mcol = ti.field(ti.i32)
+        self.mval = ti.field(float)
+        fb.dense(ti.i, self.slots).place(self.mcol, self.mval)
+        self._slot_tree = fb.finalize()
+
+    def assemble(self, p, nl, d, rho: float, dt: float, num) -> None:
+        """Build the matrix rows and right-hand side at the predicted state."""
+        mixed = num.source == "mixed"
+        args = (p.n, p.dyn, p.info, p.nd, p.surface, nl.start, nl.j, d.re_lap, d.re_n, d.lap_coef,
+                d.n0, rho, dt, num.compressibility, num.relaxation, self.diag, self.rhs, self.mcount,
+                self.mstart, self.mcol, self.mval)
+        _assemble(False, mixed, *args)
+        exclusive_scan(self.mcount, p.n, self.mstart, self.msums)
+        nnz = int(self.mstart[p.n])
+        if nnz > self.slots:
+            self._alloc_slots(int(nnz * 1.25) + 1)
+            args = args[:-2] + (self.mcol, self.mval)
+        _assemble(True, mixed, *args)
+        self.nnz = nnz
+
+    def solve(self, p, tol: float, max_iter: int, clamp_negative: bool) -> tuple[int, float]:
+        """Jacobi-PCG on p.dyn.p in place; returns (iterations, final relative residual)."""
+        n = p.n
+        rz, bb, rr = _cg_init(n, p.dyn, p.info, p.surface, self.diag, self.rhs, self.mstart,
+                              self.mcol, self.mval, self.r, self.z, self.q)
+        it = 0
+        if bb == 0.0:
+            p.dyn.p.fill(0.0)
+            return 0, 0.0
+        tol2 = tol * tol * bb
+        while rr > tol2 and it < max_iter:
+            qaq = _cg_matvec(n, self.diag, self.mstart, self.mcol, self.mval, self.q, self.aq)
+            if qaq <= 0.0:
+                break
+            alpha = rz / qaq
+            rz_new, rr, _ = _cg_update(n, alpha, p.dyn, self.diag, self.q, self.aq, self.r, self.z)
+            _cg_direction(n, rz_new / rz, self.z, self.q)
+            rz = rz_new
+            it += 1
+        if clamp_negative:
+            _clamp_negative(n, p.dyn)
+        return it, float((rr / bb) ** 0.5)
+
+    def destroy(self) -> None:
+        self._tree.destroy()
+        if self._slot_tree is not None:
+            self._slot_tree.destroy()

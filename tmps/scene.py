@@ -1,0 +1,103 @@
+"""Scene scripts: Python files in ``scenes/`` with a docstring, parameters and presets.
+
+A scene module defines
+
+- a docstring naming its source and expected run time;
+- ``Params``: a frozen dataclass of the scene's own parameters (declared
+  with :func:`tmps.config.param`, so they are typed and range-checked);
+- ``DEFAULTS``: nested overrides of the solver sections every preset shares;
+- ``PRESETS``: ``{name: nested overrides}``, at least ``ci`` and ``fine``;
+- ``build(cfg) -> Layout``: the initial particles and the domain box;
+- ``measure(sim) -> dict``: one row of ``series.csv`` (must contain ``t``);
+- ``summarize(series, cfg, layout) -> dict``: the results for ``run.json``;
+- optionally ``validate(cfg)``: consistency checks, raising ConfigError.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+from . import config as config_mod
+from .errors import ConfigError, SceneNotFound
+
+REPO_SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+
+def search_dirs() -> list[Path]:
+    dirs = [Path.cwd() / "scenes", REPO_SCENES]
+    out = []
+    for d in dirs:
+        if d not in out:
+            out.append(d)
+    return out
+
+
+def available() -> list[str]:
+    names = set()
+    for d in search_dirs():
+        if d.is_dir():
+            names.update(p.stem for p in d.glob("*.py") if not p.stem.startswith("_"))
+    return sorted(names)
+
+
+def find(name: str) -> Path:
+    """A scene by path (``scenes/dam_break.py``) or by name (``dam_break``)."""
+    p = Path(name)
+    if p.suffix == ".py" and p.is_file():
+        return p.resolve()
+    for d in search_dirs():
+        cand = d / f"{p.stem}.py"
+        if cand.is_file():
+            return cand.resolve()
+    raise SceneNotFound(f"scene {name!r} not found (available: {', '.join(available()) or 'none'})")
+
+
+@dataclass
+class Scene:
+    name: str
+    path: Path
+    module: ModuleType
+
+    @property
+    def presets(self) -> dict:
+        return self.module.PRESETS
+
+    def config(self, preset: str = "ci", overrides: list[dict] | None = None) -> config_mod.Config:
+        """Resolve defaults <- DEFAULTS <- PRESETS[preset] <- overrides, strictly."""
+        if preset not in self.presets:
+            raise ConfigError(f"--preset {preset!r}: scene {self.name} has presets {', '.join(self.presets)}")
+        data = config_mod.deep_merge(getattr(self.module, "DEFAULTS", {}), self.presets[preset])
+        for o in overrides or []:
+            data = config_mod.deep_merge(data, o)
+        cfg = config_mod.load(data, self.module.Params)
+        validate = getattr(self.module, "validate", None)
+        if validate is not None:
+            validate(cfg)
+        return cfg
+
+    def build(self, cfg):
+        return self.module.build(cfg)
+
+    def measure(self, sim) -> dict:
+        return self.module.measure(sim)
+
+    def summarize(self, series, cfg, layout) -> dict:
+        return self.module.summarize(series, cfg, layout)
+
+    @property
+    def doc(self) -> str:
+        return (self.module.__doc__ or "").strip()
+
+
+def load(name: str) -> Scene:
+    path = find(name)
+    spec = importlib.util.spec_from_file_location(f"tmps_scene_{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for attr in ("Params", "PRESETS", "build", "measure", "summarize"):
+        if not hasattr(module, attr):
+            raise SceneNotFound(f"{path}: not a tmps scene (missing {attr})")
+    return Scene(name=path.stem, path=path, module=module)

@@ -1,0 +1,120 @@
+"""Particle state as struct-of-arrays Taichi fields in one SNode tree.
+
+Layout (Genesis style):
+
+- ``dyn``  — dynamic state that moves with the particle: position ``x``,
+  velocity ``v``, pressure ``p`` (kept for the CG warm start);
+- ``info`` — static information: stable ``id``, ``kind``, wall ``normal``;
+- ``dyn_sorted`` / ``info_sorted`` — twins, so a reorder by cell is one
+  struct assignment per particle and a copy back;
+- work arrays recomputed every step (number density, surface flag, PPE
+  vectors) that are never reordered.
+
+Every array has a fixed ``capacity`` and the simulation keeps a live count
+``n``: particles ``0 .. n-1`` are live. The tree is built with a
+``ti.FieldsBuilder`` and destroyed by :meth:`Particles.destroy`, so one
+process can build many scenes.
+"""
+
+
+from enum import IntEnum
+
+import numpy as np
+import taichi as ti
+
+
+class Kind(IntEnum):
+    """Particle kinds, as written to the ``kind`` point array of the VTU files."""
+
+    FLUID = 0   # moves; in the pressure solve
+    WALL = 1    # fixed; in the pressure solve, with an outward normal
+    DUMMY = 2   # fixed; counts toward number density only
+    SOLID = 3   # gravel (the gravel issue); reserved
+
+
+def struct_types():
+    """(Dynamic, Info) struct types, made after ``ti.init`` so ``float`` is its precision."""
+    vec3 = ti.types.vector(3, float)
+    dynamic = ti.types.struct(x=vec3, v=vec3, p=float)
+    info = ti.types.struct(id=ti.i32, kind=ti.i32, normal=vec3)
+    return dynamic, info
+
+
+class Particles:
+    """The particle arrays of one simulation, owning their SNode tree."""
+
+    def __init__(self, capacity: int):
+        self.capacity = int(capacity)
+        Dynamic, Info = struct_types()
+        fb = ti.FieldsBuilder()
+        self.dyn = Dynamic.field(layout=ti.Layout.SOA)
+        self.info = Info.field(layout=ti.Layout.SOA)
+        self.dyn_sorted = Dynamic.field(layout=ti.Layout.SOA)
+        self.info_sorted = Info.field(layout=ti.Layout.SOA)
+        # per-step work arrays (never reordered)
+        self.nd = ti.field(float)          # number density n* at the predicted positions
+        self.surface = ti.field(ti.i32)    # 1: free-surface particle (p = 0)
+        self.acc = ti.Vector.field(3, float)  # explicit acceleration / pressure gradient scratch
+        self.dv = ti.Vector.field(3, float)   # velocity change of the collision stage
+        self.cell = ti.field(ti.i32)       # cell of the particle at the last sort
+        self.rank = ti.field(ti.i32)       # rank inside its cell at the last sort
+        fb.dense(ti.i, self.capacity).place(self.dyn, self.info, self.dyn_sorted, self.info_sorted)
+        fb.dense(ti.i, self.capacity).place(self.nd, self.surface, self.acc, self.dv, self.cell, self.rank)
+        self._tree = fb.finalize()
+        self.n = 0
+
+    # ------------------------------------------------------------------ host I/O
+    def load(self, x: np.ndarray, kind: np.ndarray, v: np.ndarray | None = None,
+             normal: np.ndarray | None = None, pressure: np.ndarray | None = None,
+             ids: np.ndarray | None = None) -> None:
+        """Set the live particles from numpy arrays (the rest of the capacity is zeroed)."""
+        m = len(x)
+        if m > self.capacity:
+            raise ValueError(f"{m} particles exceed the capacity {self.capacity}")
+        cap = self.capacity
+
+        def pad(a, shape, dtype):
+            out = np.zeros((cap, *shape), dtype=dtype)
+            if a is not None:
+                out[:m] = a
+            return out
+
+        fdt = np.float64 if ti.lang.impl.get_runtime().default_fp == ti.f64 else np.float32
+        self.dyn.x.from_numpy(pad(x, (3,), fdt))
+        self.dyn.v.from_numpy(pad(v, (3,), fdt))
+        self.dyn.p.from_numpy(pad(pressure, (), fdt))
+        self.info.kind.from_numpy(pad(kind, (), np.int32))
+        self.info.normal.from_numpy(pad(normal, (3,), fdt))
+        self.info.id.from_numpy(pad(np.arange(m) if ids is None else ids, (), np.int32))
+        self.n = m
+
+    def to_numpy(self, names=("x", "v", "p", "id", "kind", "normal", "nd")) -> dict[str, np.ndarray]:
+        """Live particles' arrays by name (``x v p`` dynamic, ``id kind normal`` static, ``nd`` work)."""
+        n = self.n
+        out = {}
+        for name in names:
+            if name in ("x", "v", "p"):
+                f = getattr(self.dyn, name)
+            elif name in ("id", "kind", "normal"):
+                f = getattr(self.info, name)
+            else:
+                f = getattr(self, name)
+            out[name] = f.to_numpy()[:n]
+        return out
+
+    def destroy(self) -> None:
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
+
+
+@ti.kernel
+def reorder(n: ti.i32, dyn: ti.template(), info: ti.template(), dyn_sorted: ti.template(),
+            info_sorted: ti.template(), dest: ti.template()):
+    """Move particle i to slot dest[i] (one struct assignment each), then copy back."""
+    for i in range(n):
+        dyn_sorted[dest[i]] = dyn[i]
+        info_sorted[dest[i]] = info[i]
+    for i in range(n):
+        dyn[i] = dyn_sorted[i]
+        info[i] = info_sorted[i]

@@ -1,0 +1,69 @@
+"""The MPS time step as an ordered list of stages (one line and one comment each)."""
+
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from .errors import StabilityError
+from .mps import operators as ops
+
+f64x3 = ti.types.vector(3, ti.f64)
+
+
+def advance(sim) -> dict:
+    """Advance ``sim`` by ``sim.dt``; returns the step's diagnostics."""
+    p, nl, d, num = sim.particles, sim.neighbors, sim.derived, sim.cfg.numerics
+    rho, nu, dt = sim.cfg.fluid.density, sim.cfg.fluid.viscosity, sim.dt
+    g = f64x3(*d.gravity)
+
+    sim.grid.bin(p)                                                  # sort by cell (dense) / bin (sparse)
+    nl.build(sim.grid, p, d.r_list)                                  # CSR rows within max(re) + skin
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.j, d.re_lap,
+                          nu * d.lap_coef, g, dt, p.acc)             # u* = u + dt(nu lap u + g); x* += dt u*
+    if num.collision_distance > 0:
+        ops.collision(p.n, p.dyn, p.info, nl.start, nl.j, num.collision_distance * d.d,
+                      num.collision_restitution, dt, p.dv)           # K&O: close pairs stop approaching
+    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
+                       num.surface_threshold, p.nd, p.surface)       # n* and free-surface flags
+    sim.solver.assemble(p, nl, d, rho, dt, num)                      # PPE rows + source term
+    it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter,
+                               num.clamp_negative_pressure)          # Jacobi-PCG, warm start
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
+                          num.gradient == "pmin", p.acc)             # grad p at x*
+    ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho)                  # u += -dt/rho grad p; x += dt u'
+    sim.t += dt
+    sim.step += 1
+    vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
+    info = {"step": sim.step, "t": sim.t, "dt": dt, "cg_iterations": it, "cg_residual": res,
+            "vmax": float(vmax), "courant": float(vmax) * dt / d.d}
+    sim.last = info
+    _guard(sim, info, int(bad), int(out))                            # NaN, escape, CG, Courant
+    sim.dt = sim.next_dt(float(vmax))                                # CFL / viscous / force limits
+    return info
+
+
+def _worst(sim, what: str) -> str:
+    a = sim.particles.to_numpy(("x", "v", "id", "kind"))
+    fluid = a["kind"] == 0
+    if what == "nan":
+        bad = fluid & ~(np.isfinite(a["x"]).all(1) & np.isfinite(a["v"]).all(1))
+    else:
+        bad = fluid & ((a["x"] < sim.lo).any(1) | (a["x"] > sim.hi).any(1))
+    k = int(np.argmax(bad))
+    return f"particle id {int(a['id'][k])} at x={np.round(a['x'][k], 4).tolist()} v={np.round(a['v'][k], 3).tolist()}"
+
+
+def _guard(sim, info: dict, bad: int, out: int) -> None:
+    where = f"step {info['step']}, t = {info['t']:.6g} s"
+    num = sim.cfg.numerics
+    if bad:
+        raise StabilityError(f"non-finite state at {where}: {bad} particles, first {_worst(sim, 'nan')}")
+    if out:
+        raise StabilityError(f"{out} particles left the domain at {where}, first {_worst(sim, 'out')}")
+    if info["cg_residual"] > num.cg_tol and info["cg_iterations"] >= num.cg_max_iter:
+        raise StabilityError(f"pressure CG did not converge at {where}: residual {info['cg_residual']:.3g} "
+                             f"after {info['cg_iterations']} iterations (numerics.cg_max_iter)")
+    if info["courant"] > 1.0:
+        raise StabilityError(f"Courant number {info['courant']:.3g} > 1 at {where} (max speed "
+                             f"{info['vmax']:.3g} m/s, dt {info['dt']:.3g} s)")
