@@ -17,15 +17,22 @@ def advance(sim) -> dict:
     rho, nu, dt = sim.cfg.fluid.density, sim.cfg.fluid.viscosity, sim.dt
     g = f64x3(*d.gravity)
 
+    mixed = num.source == "mixed"
     sim.grid.bin(p)                                                  # sort by cell (dense) / bin (sparse)
     nl.build(sim.grid, p, d.r_list)                                  # CSR rows within max(re) + skin
+    if mixed:
+        ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
+                           num.surface_threshold, p.nd, p.surface)   # n^k and surface (mixed source)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.j, d.re_lap,
                           nu * d.lap_coef, g, dt, p.acc)             # u* = u + dt(nu lap u + g); x* += dt u*
     if num.collision_distance > 0:
         ops.collision(p.n, p.dyn, p.info, nl.start, nl.j, num.collision_distance * d.d,
                       num.collision_restitution, dt, p.dv)           # K&O: close pairs stop approaching
-    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
-                       num.surface_threshold, p.nd, p.surface)       # n* and free-surface flags
+    ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.j, d.d,
+                     num.collision_restitution)                      # no fluid particle behind a wall face
+    if not mixed:
+        ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
+                           num.surface_threshold, p.nd, p.surface)   # n* and surface (density source)
     sim.solver.assemble(p, nl, d, rho, dt, num)                      # PPE rows + source term
     it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter,
                                num.clamp_negative_pressure)          # Jacobi-PCG, warm start

@@ -103,6 +103,41 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
 
 
 @ti.kernel
+def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+                 nb_j: ti.template(), d: float, restitution: float):
+    """No-penetration guard on the wall face, using the wall particles' normals.
+
+    Wall particle centres sit d/2 behind the wall face, so a fluid particle
+    at height h = (x_i - x_j) . n_j above wall particle j has left the fluid
+    side once h < d/2. Of the wall/dummy particles within 1.5 d, the one with
+    the smallest h decides: the particle is put back on the face and its
+    velocity into the wall is reflected with ``restitution``. Pressure keeps
+    particles off the wall in bulk flow; this catches thin, fast sheets whose
+    particles are all free-surface (p = 0) and would slip through the wall
+    lattice's holes (0.71 d wide, wider than the collision distance).
+    """
+    for i in range(n):
+        if info[i].kind == FLUID:
+            xi = dyn[i].x
+            hmin = 0.5 * d
+            nrm = ti.Vector([0.0, 0.0, 0.0])
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if info[j].kind != FLUID:
+                    rij = xi - dyn[j].x
+                    if rij.norm() < 1.5 * d:
+                        h = rij.dot(info[j].normal)
+                        if h < hmin:
+                            hmin = h
+                            nrm = info[j].normal
+            if hmin < 0.5 * d:
+                dyn[i].x += (0.5 * d - hmin) * nrm
+                vn = dyn[i].v.dot(nrm)
+                if vn < 0.0:
+                    dyn[i].v -= (1.0 + restitution) * vn * nrm
+
+
+@ti.kernel
 def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
                    nb_j: ti.template(), re_n: float, n0: float, beta: float, nd: ti.template(),
                    surface: ti.template()):

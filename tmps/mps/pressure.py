@@ -5,12 +5,16 @@ For every fluid or wall particle i that is not on the free surface:
 .. math::
    \underbrace{\sum_j a_{ij}(p_i - p_j)}_{-\rho\langle\nabla^2 p\rangle_i\;/\;\rho}
    + \frac{\alpha\rho}{\Delta t^2} p_i
-   = \gamma\frac{\rho}{\Delta t^2}\frac{n^*_i - n^0}{n^0}
+   = \gamma\frac{\rho}{\Delta t^2}\frac{n_i - n^0}{n^0}
      \;\Big[-\frac{\rho}{\Delta t}\langle\nabla\cdot u^*\rangle_i\Big]_{\text{mixed}}
 
 with :math:`a_{ij} = \frac{2D_0}{n^0\lambda} w(|r_{ij}|)` over fluid and wall
 neighbours j within :math:`r_e^{lap}`; a free-surface neighbour has p = 0
-(Dirichlet), so it adds to the diagonal only. ``alpha`` is the artificial
+(Dirichlet), so it adds to the diagonal only. With the number-density
+source (Koshizuka & Oka) n_i is n* at the predicted positions; with the mixed
+source (Tanaka & Masunaga 2010) it is n^k at the start of the step, since the
+divergence of u* already carries the change from n^k to n* (using n* there
+would count it twice). ``alpha`` is the artificial
 compressibility of the issue's textbook form (units 1/Pa); ``gamma`` relaxes
 the density error. The matrix is symmetric (a_ij = a_ji) and, with a
 Dirichlet particle in every connected group or alpha > 0, positive
@@ -28,6 +32,11 @@ from ..scan import block_count, exclusive_scan
 from .operators import in_solve, weight
 
 f64x3 = ti.types.vector(3, ti.f64)
+CGScalars = ti.types.struct(rz=ti.f64, rr=ti.f64, tol2=ti.f64, alpha=ti.f64, beta=ti.f64,
+                            iterations=ti.i32, done=ti.i32)
+
+#: CG iterations queued between host read-backs of the residual
+READBACK_EVERY = 8
 
 
 @ti.kernel
@@ -101,40 +110,52 @@ def _cg_init(n: ti.i32, dyn: ti.template(), info: ti.template(), surface: ti.tem
 
 
 @ti.kernel
-def _cg_matvec(n: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: ti.template(),
-               mval: ti.template(), q: ti.template(), aq: ti.template()) -> ti.f64:
-    """aq = A q and returns q . A q (one pass)."""
+def _cg_iteration(n: ti.i32, dyn: ti.template(), diag: ti.template(), mstart: ti.template(),
+                  mcol: ti.template(), mval: ti.template(), q: ti.template(), aq: ti.template(),
+                  r: ti.template(), z: ti.template(), cg: ti.template()):
+    """One whole Jacobi-PCG iteration in one launch (the scalars live in ``cg``).
+
+    Top-level loops run in order, so a reduction finished in one loop is read
+    by the next: (1) Aq = A q and q.Aq; (2) p += alpha q, r -= alpha Aq,
+    z = r / diag, r.z and r.r; (3) q = z + beta q. After convergence
+    (r.r <= tol^2 b.b) further launches do nothing, so the host may queue
+    several iterations between read-backs.
+    """
     qaq = ti.f64(0.0)
     for i in range(n):
-        s = diag[i] * q[i]
-        for k in range(mstart[i], mstart[i + 1]):
-            s += mval[k] * q[mcol[k]]
-        aq[i] = s
-        qaq += ti.cast(q[i], ti.f64) * s
-    return qaq
-
-
-@ti.kernel
-def _cg_update(n: ti.i32, alpha: ti.f64, dyn: ti.template(), diag: ti.template(),
-               q: ti.template(), aq: ti.template(), r: ti.template(), z: ti.template()) -> f64x3:
-    """p += alpha q; r -= alpha Aq; z = r / diag; returns (r.z, r.r, 0) (one pass)."""
+        if cg[None].done == 0:
+            s = diag[i] * q[i]
+            for k in range(mstart[i], mstart[i + 1]):
+                s += mval[k] * q[mcol[k]]
+            aq[i] = s
+            qaq += ti.cast(q[i], ti.f64) * s
+    if cg[None].done == 0:
+        if qaq > 0.0:
+            cg[None].alpha = cg[None].rz / qaq
+        else:
+            cg[None].done = 2  # breakdown: the matrix is not positive definite on q
     rz = ti.f64(0.0)
     rr = ti.f64(0.0)
     for i in range(n):
-        dyn[i].p += alpha * q[i]
-        ri = r[i] - alpha * aq[i]
-        zi = ri / diag[i]
-        r[i] = ri
-        z[i] = zi
-        rz += ti.cast(ri, ti.f64) * zi
-        rr += ti.cast(ri, ti.f64) * ri
-    return f64x3(rz, rr, 0.0)
-
-
-@ti.kernel
-def _cg_direction(n: ti.i32, beta: ti.f64, z: ti.template(), q: ti.template()):
+        if cg[None].done == 0:
+            alpha = cg[None].alpha
+            dyn[i].p += alpha * q[i]
+            ri = r[i] - alpha * aq[i]
+            zi = ri / diag[i]
+            r[i] = ri
+            z[i] = zi
+            rz += ti.cast(ri, ti.f64) * zi
+            rr += ti.cast(ri, ti.f64) * ri
+    if cg[None].done == 0:
+        cg[None].beta = rz / cg[None].rz
+        cg[None].rz = rz
+        cg[None].rr = rr
+        cg[None].iterations += 1
+        if rr <= cg[None].tol2:
+            cg[None].done = 1
     for i in range(n):
-        q[i] = z[i] + beta * q[i]
+        if cg[None].done == 0:
+            q[i] = z[i] + cg[None].beta * q[i]
 
 
 @ti.kernel
@@ -161,6 +182,8 @@ class PressureSolver:
         fb.dense(ti.i, capacity).place(self.diag, self.rhs, self.r, self.z, self.q, self.aq, self.mcount)
         fb.dense(ti.i, capacity + 1).place(self.mstart)
         fb.dense(ti.i, block_count(capacity) + 1).place(self.msums)
+        self.cg = CGScalars.field()
+        fb.place(self.cg)
         self._tree = fb.finalize()
         self._slot_tree = None
         self._alloc_slots(slots)
@@ -192,24 +215,32 @@ class PressureSolver:
         self.nnz = nnz
 
     def solve(self, p, tol: float, max_iter: int, clamp_negative: bool) -> tuple[int, float]:
-        """Jacobi-PCG on p.dyn.p in place; returns (iterations, final relative residual)."""
+        """Jacobi-PCG on p.dyn.p in place; returns (iterations, final relative residual).
+
+        Iterations are queued in batches of ``READBACK_EVERY`` between host
+        read-backs of the residual; iterations past convergence are no-ops.
+        """
         n = p.n
         rz, bb, rr = _cg_init(n, p.dyn, p.info, p.surface, self.diag, self.rhs, self.mstart,
                               self.mcol, self.mval, self.r, self.z, self.q)
-        it = 0
         if bb == 0.0:
             p.dyn.p.fill(0.0)
             return 0, 0.0
         tol2 = tol * tol * bb
-        while rr > tol2 and it < max_iter:
-            qaq = _cg_matvec(n, self.diag, self.mstart, self.mcol, self.mval, self.q, self.aq)
-            if qaq <= 0.0:
+        cg = self.cg
+        cg[None].rz, cg[None].rr, cg[None].tol2 = rz, rr, tol2
+        cg[None].iterations = 0
+        cg[None].done = 1 if rr <= tol2 else 0
+        queued = 0
+        while queued < max_iter:
+            batch = min(READBACK_EVERY, max_iter - queued)
+            for _ in range(batch):
+                _cg_iteration(n, p.dyn, self.diag, self.mstart, self.mcol, self.mval, self.q, self.aq,
+                              self.r, self.z, cg)
+            queued += batch
+            if cg[None].done != 0:
                 break
-            alpha = rz / qaq
-            rz_new, rr, _ = _cg_update(n, alpha, p.dyn, self.diag, self.q, self.aq, self.r, self.z)
-            _cg_direction(n, rz_new / rz, self.z, self.q)
-            rz = rz_new
-            it += 1
+        it, rr = int(cg[None].iterations), float(cg[None].rr)
         if clamp_negative:
             _clamp_negative(n, p.dyn)
         return it, float((rr / bb) ** 0.5)

@@ -1,0 +1,51 @@
+"""Jacobi-PCG on a known SPD system."""
+
+import numpy as np
+import taichi as ti
+
+from tmps.mps.pressure import PressureSolver
+
+from helpers import particles_from
+
+
+@ti.kernel
+def _fill_poisson(n: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: ti.template(),
+                  mval: ti.template(), rhs: ti.template(), b: ti.template()):
+    # 1D Dirichlet Laplacian with a varying diagonal shift: A = tridiag(-1, 2 + s_i, -1), SPD
+    for i in range(n):
+        diag[i] = 2.0 + 0.5 * (i % 3)
+        base = 2 * i
+        mstart[i] = base
+        mcol[base] = ti.max(i - 1, 0)
+        mval[base] = -1.0 if i > 0 else 0.0
+        mcol[base + 1] = ti.min(i + 1, n - 1)
+        mval[base + 1] = -1.0 if i < n - 1 else 0.0
+        rhs[i] = b[i]
+    mstart[n] = 2 * n
+
+
+def test_jacobi_pcg_solves_known_spd_system():
+    n = 400
+    rng = np.random.default_rng(3)
+    x_true = rng.normal(size=n)
+    A = np.diag(2.0 + 0.5 * (np.arange(n) % 3)) - np.eye(n, k=1) - np.eye(n, k=-1)
+    b = A @ x_true
+    p = particles_from(np.zeros((n, 3)))
+    solver = PressureSolver(n, 2 * n)
+    bf = ti.field(float, shape=n)
+    bf.from_numpy(b.astype(p.dyn.p.to_numpy().dtype))
+    _fill_poisson(n, solver.diag, solver.mstart, solver.mcol, solver.mval, solver.rhs, bf)
+    it, res = solver.solve(p, 1e-10, 10 * n, clamp_negative=False)
+    x = p.dyn.p.to_numpy()
+    dtype_eps = np.finfo(x.dtype).eps
+    # converged: relative residual below the tolerance (f32 cannot go below ~1e-6)
+    assert res < max(1e-10, 1e3 * dtype_eps)
+    # error bound: |x - x*| <= cond(A) * residual; cond(A) of this matrix is below 10
+    assert np.linalg.norm(x - x_true) / np.linalg.norm(x_true) < 10 * max(res, 1e3 * dtype_eps)
+    # CG in exact arithmetic converges in at most n iterations; Jacobi PCG here in far fewer
+    assert it <= n
+    # warm start from the solution: already converged, zero iterations
+    it2, _ = solver.solve(p, 1e-6, 10 * n, clamp_negative=False)
+    assert it2 == 0
+    p.destroy()
+    solver.destroy()

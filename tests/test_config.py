@@ -1,0 +1,82 @@
+"""Bad input stops with one clear line naming the parameter (before any kernel compiles)."""
+
+import pytest
+
+from tmps import cli, scene
+from tmps.config import parse_assignment
+from tmps.errors import ConfigError, SceneNotFound
+
+BAD = [
+    # (overrides, words the message must contain)
+    ({"numerics": {"spacingg": 0.01}}, ["numerics.spacingg", "unknown parameter", "spacing"]),
+    ({"numerics": {"spacing": -0.01}}, ["numerics.spacing", "-0.01", "[0.0001, 1.0] m"]),
+    ({"numerics": {"spacing": 0.0}}, ["numerics.spacing", "out of range"]),
+    ({"numerics": {"re_density": 0.9}}, ["numerics.re_density", "0.9", "[1.5, 4.0] d"]),
+    ({"numerics": {"re_laplacian": 1.0}}, ["numerics.re_laplacian", "[1.5, 4.0] d"]),
+    ({"numerics": {"spacing": "fine"}}, ["numerics.spacing", "'fine'", "expected a number"]),
+    ({"numerics": {"grid": "octree"}}, ["numerics.grid", "'dense', 'sparse'"]),
+    ({"numerics": {"precision": "f16"}}, ["numerics.precision", "'f32', 'f64'"]),
+    ({"numerics": {"cg_max_iter": 2.5}}, ["numerics.cg_max_iter", "expected an integer"]),
+    ({"numerics": {"cg_tol": 1.0}}, ["numerics.cg_tol", "out of range"]),
+    ({"numerics": {"courant": 0.0}}, ["numerics.courant", "(0.0, 1.0]"]),
+    ({"numerics": {"surface_threshold": 1.0}}, ["numerics.surface_threshold", "[0.5, 1.0)"]),
+    ({"numerics": {"dt_max": float("nan")}}, ["numerics.dt_max", "finite"]),
+    ({"numerics": {"clamp_negative_pressure": "yes"}}, ["numerics.clamp_negative_pressure", "true/false"]),
+    ({"fluid": {"density": -1000}}, ["fluid.density", "kg/m^3"]),
+    ({"fluid": {"viscosity": 2.0}}, ["fluid.viscosity", "m^2/s"]),
+    ({"physics": {"gravity": [0, -9.81]}}, ["physics.gravity", "3-vector"]),
+    ({"physics": {"gravity": [0, 0, "down"]}}, ["physics.gravity[2]"]),
+    ({"solver": {"x": 1}}, ["solver", "unknown section"]),
+    ({"numerics": 0.01}, ["numerics", "expected a mapping"]),
+    ({"run": {"t_end": -1}}, ["run.t_end", "s"]),
+    ({"output": {"interval": 0.01, "series_interval": 0.02}}, ["output.series_interval", "output.interval"]),
+    ({"scene": {"column_width": -0.1}}, ["scene.column_width", "m"]),
+    ({"scene": {"colum_width": 0.1}}, ["scene.colum_width", "unknown parameter"]),
+    ({"scene": {"column_width": 0.5, "tank_length": 0.3}}, ["scene.column_width", "scene.tank_length"]),
+    ({"scene": {"column_height": 0.2, "tank_height": 0.15}}, ["scene.column_height", "scene.tank_height"]),
+    ({"numerics": {"spacing": 0.02}}, ["numerics.spacing", "4 spacings"]),
+]
+
+
+@pytest.mark.parametrize("overrides,words", BAD, ids=[str(b[0]) for b in BAD])
+def test_bad_input_is_refused_with_its_own_message(overrides, words):
+    sc = scene.load("dam_break")
+    with pytest.raises(ConfigError) as err:
+        sc.config("ci", [overrides])
+    msg = str(err.value)
+    assert "\n" not in msg  # one line
+    for w in words:
+        assert w in msg, f"{w!r} missing from: {msg}"
+
+
+def test_unknown_scene_and_preset():
+    with pytest.raises(SceneNotFound, match="'no_such_scene' not found.*dam_break"):
+        scene.load("no_such_scene")
+    with pytest.raises(ConfigError, match="--preset 'huge'.*ci"):
+        scene.load("dam_break").config("huge")
+
+
+def test_set_syntax():
+    assert parse_assignment("numerics.spacing=0.01") == {"numerics": {"spacing": 0.01}}
+    assert parse_assignment("numerics.grid=sparse") == {"numerics": {"grid": "sparse"}}
+    with pytest.raises(ConfigError, match="SECTION.KEY=VALUE"):
+        parse_assignment("spacing=0.01")
+
+
+def test_cli_prints_one_line_and_exits_2(capsys):
+    assert cli.main(["check", "no_such_scene"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no_such_scene" in err[0]
+    assert cli.main(["check", "dam_break", "--set", "numerics.spacing=-1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "numerics.spacing" in err[0]
+
+
+def test_every_preset_of_every_scene_validates():
+    # the presets shipped with tmps must themselves pass the strict loader
+    for name in scene.available():
+        sc = scene.load(name)
+        assert "ci" in sc.presets and "fine" in sc.presets
+        assert sc.doc, f"scene {name} has no docstring"
+        for preset in sc.presets:
+            sc.config(preset)

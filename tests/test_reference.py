@@ -1,0 +1,78 @@
+"""MPS operators against exact lattice sums (eqs. 5-10)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tmps.mps import operators as ops
+from tmps.mps.reference import lattice_offsets, lattice_reference
+from tmps.neighbors import DenseGrid, GridSpec, NeighborList
+
+from helpers import lattice_block, particles_from
+
+
+def shell_sum_n0(re):
+    # cubic-lattice shells (squared radius, multiplicity) up to r^2 = 9
+    shells = [(1, 6), (2, 12), (3, 8), (4, 6), (5, 24), (6, 24), (8, 12), (9, 30)]
+    return sum(m * (re / math.sqrt(r2) - 1) for r2, m in shells if math.sqrt(r2) < re)
+
+
+@pytest.mark.parametrize("re", [2.1, 2.5, 3.1])
+def test_n0_matches_hand_shell_sum(re):
+    # exact to round-off: both are the same finite sum, grouped differently
+    n0, _ = lattice_reference(re)
+    assert n0 == pytest.approx(shell_sum_n0(re), rel=1e-12)
+
+
+def test_reference_values_re21():
+    # re = 2.1 d: 32 neighbours (shells 1, sqrt2, sqrt3, 2); n0 = 14.4186 by hand
+    assert len(lattice_offsets(2.1)) == 32
+    n0, lam = lattice_reference(2.1)
+    assert n0 == pytest.approx(14.41864, abs=1e-4)
+    # lambda = sum w r^2 / sum w, by hand: (6*1.1*1 + 12*0.48492*2 + 8*0.21244*3 + 6*0.05*4) / n0
+    assert lam == pytest.approx((6 * 1.1 + 12 * (2.1 / math.sqrt(2) - 1) * 2
+                                 + 8 * (2.1 / math.sqrt(3) - 1) * 3 + 6 * 0.05 * 4) / n0, rel=1e-12)
+
+
+def _interior_setup(re=2.1, m=9, d=0.01):
+    x = lattice_block(m, d)
+    p = particles_from(x)
+    spec = GridSpec(x.min(0) - 3 * d, x.max(0) + 3 * d, re * d * 1.01)
+    grid = DenseGrid(spec, len(x))
+    grid.bin(p)
+    nl = NeighborList(len(x), 100 * len(x))
+    nl.build(grid, p, re * d * 1.01)
+    a = p.to_numpy(("x",))
+    interior = np.all(np.abs(a["x"]) < (m - 1) / 2 * d - re * d, axis=1)
+    return p, grid, nl, interior
+
+
+def test_number_density_gradient_laplacian_exact_on_lattice():
+    re, d = 2.1, 0.01
+    n0, lam = lattice_reference(re)
+    p, grid, nl, interior = _interior_setup(re, d=d)
+    x = p.to_numpy(("x",))["x"]
+    assert interior.sum() > 0
+    # number density of a particle with its full lattice: n0, to round-off
+    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, re * d, n0, 0.97, p.nd, p.surface)
+    nd = p.nd.to_numpy()[: p.n]
+    np.testing.assert_allclose(nd[interior], n0, rtol=1e-10)
+    # gradient of a linear field is exact on the full lattice (sum r r^T w / r^2 = n0/3 I)
+    a = np.array([3.0, -2.0, 0.5])
+    fdt = x.dtype
+    p.dyn.p.from_numpy((x @ a).astype(fdt))
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.j, re * d, n0, False, p.acc)
+    g = p.acc.to_numpy()[: p.n]
+    np.testing.assert_allclose(g[interior], np.broadcast_to(a, g[interior].shape), rtol=1e-9, atol=1e-9)
+    # Laplacian of |x|^2 is 2 D0 = 6, exactly, for the lambda of eq. (9)
+    v = np.zeros_like(x)
+    v[:, 0] = np.sum(x * x, axis=1)
+    p.dyn.v.from_numpy(v.astype(fdt))
+    lap_coef = 2 * 3 / (n0 * lam * d * d)
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.j, re * d, lap_coef,
+                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc)
+    lap = p.acc.to_numpy()[: p.n]
+    np.testing.assert_allclose(lap[interior, 0], 6.0, rtol=1e-9)
+    for obj in (nl, grid, p):
+        obj.destroy()
