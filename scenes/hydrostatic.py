@@ -4,8 +4,10 @@ Source: the textbook check of every MPS code (e.g. Koshizuka & Oka 1996;
 Tanaka & Masunaga 2010): after the start-up transient the pressure must be
 p = rho g h below the free surface, with the kinetic energy decaying.
 
-h is measured from the free surface, taken as the mean height of the
-particles flagged free-surface (where the PPE sets p = 0). Series: t,
+h is measured from the free surface z_f = z_s + d/2, where z_s is the mean
+height of the particles flagged free-surface (where the PPE sets p = 0):
+each particle stands for a cube of side d, so the water ends half a
+spacing above the top particles' centres (at t = 0, z_f is the depth H). Series: t,
 kinetic energy, surface height, mean pressure of the bottom wall layer
 (away from the side walls) and its rho g h, and the mean relative error
 of the pressure of fluid particles deeper than 3 spacings.
@@ -71,11 +73,12 @@ def profile(sim) -> dict:
     x = a["x"]
     inner = (x[:, 0] > 2 * d) & (x[:, 0] < s.length - 2 * d) & (x[:, 1] > 2 * d) & (x[:, 1] < s.length - 2 * d)
     bottom = (a["kind"] == Kind.WALL) & inner & (np.abs(x[:, 2] + 0.5 * d) < 0.1 * d)
-    h = z_s - x[:, 2]
+    z_f = z_s + 0.5 * d
+    h = z_f - x[:, 2]
     deep = fluid & (h > s.deep * d)
     rel = a["p"][deep] / (rho * g * h[deep]) - 1.0
-    return {"z_surface": z_s, "p_bottom": float(a["p"][bottom].mean()),
-            "p_bottom_ref": rho * g * (z_s + 0.5 * d), "deep_rel_error": float(np.mean(rel)),
+    return {"z_surface": z_f, "p_bottom": float(a["p"][bottom].mean()),
+            "p_bottom_ref": rho * g * (z_f + 0.5 * d), "deep_rel_error": float(np.mean(rel)),
             "kinetic_energy": 0.5 * rho * d**3 * float(np.sum(a["v"][fluid] ** 2)),
             "min_fluid_z": float(x[fluid, 2].min())}
 

@@ -49,7 +49,7 @@ class Numerics:
     spacing: float = param(0.01, "m", 1e-4, 1.0, doc="particle spacing d = l0")
     re_density: float = param(2.1, "d", 1.5, 4.0,
                               doc="effective radius of number density and gradient, in spacings")
-    re_laplacian: float = param(2.1, "d", 1.5, 4.0, doc="effective radius of the Laplacian, in spacings")
+    re_laplacian: float = param(3.1, "d", 1.5, 4.0, doc="effective radius of the Laplacian, in spacings")
     neighbor_skin: float = param(0.4, "d", 0.0, 2.0,
                                  doc="extra neighbour-list radius covering the motion inside one step")
     grid: str = param("dense", choices=("dense", "sparse"),
@@ -61,14 +61,14 @@ class Numerics:
     dt_max: float = param(1e-3, "s", 0.0, 1.0, lo_open=True, doc="upper cap on the adaptive time step")
     surface_threshold: float = param(0.97, "", 0.5, 1.0, hi_open=True,
                                      doc="free surface where n* < beta n0 (then p = 0, Dirichlet)")
-    source: str = param("density", choices=("density", "mixed"),
+    source: str = param("mixed", choices=("density", "mixed"),
                         doc="PPE source: number density (Koshizuka-Oka) or mixed divergence + density (Tanaka-Masunaga)")
-    relaxation: float = param(1.0, "", 0.0, 1.0, lo_open=True,
+    relaxation: float = param(0.01, "", 0.0, 1.0, lo_open=True,
                               doc="gamma: weight of the number-density error in the source term")
     compressibility: float = param(1e-8, "1/Pa", 0.0, 1e-3,
                                    doc="alpha: artificial compressibility term alpha p / dt^2 on the PPE diagonal")
     gradient: str = param("pmin", choices=("pmin", "plain"),
-                          doc="pressure gradient with p_j - min(p) (stable) or p_j - p_i (the paper's form)")
+                          doc="pressure gradient with p_j - min(p) (K&O, stable) or p_j - p_i (the paper's form)")
     clamp_negative_pressure: bool = param(True, doc="set negative PPE solutions to 0 before the gradient")
     collision_distance: float = param(0.5, "d", 0.0, 1.0, hi_open=True,
                                       doc="K&O collision: pairs closer than this approach no further (0 turns it off)")

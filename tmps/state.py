@@ -56,10 +56,11 @@ class Particles:
         self.surface = ti.field(ti.i32)    # 1: free-surface particle (p = 0)
         self.acc = ti.Vector.field(3, float)  # explicit acceleration / pressure gradient scratch
         self.dv = ti.Vector.field(3, float)   # velocity change of the collision stage
+        self.phat = ti.field(float)        # p^ = min(p_i, p_j): reference pressure of the gradient
         self.cell = ti.field(ti.i32)       # cell of the particle at the last sort
         self.rank = ti.field(ti.i32)       # rank inside its cell at the last sort
         fb.dense(ti.i, self.capacity).place(self.dyn, self.info, self.dyn_sorted, self.info_sorted)
-        fb.dense(ti.i, self.capacity).place(self.nd, self.surface, self.acc, self.dv, self.cell, self.rank)
+        fb.dense(ti.i, self.capacity).place(self.nd, self.surface, self.phat, self.acc, self.dv, self.cell, self.rank)
         self._tree = fb.finalize()
         self.n = 0
 

@@ -37,7 +37,7 @@ def advance(sim) -> dict:
     it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter,
                                num.clamp_negative_pressure)          # Jacobi-PCG, warm start
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
-                          num.gradient == "pmin", p.acc)             # grad p at x*
+                          ops.GRADIENT_FORMS[num.gradient], p.phat, p.acc)  # grad p at x*
     ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho)                  # u += -dt/rho grad p; x += dt u'
     sim.t += dt
     sim.step += 1

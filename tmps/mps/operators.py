@@ -157,19 +157,31 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
 
 @ti.kernel
 def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                      nb_j: ti.template(), re_n: float, n0: float, use_pmin: ti.template(),
-                      grad: ti.template()):
-    """<grad p>_i of the fluid particles (eq. 7; pmin or plain form)."""
+                      nb_j: ti.template(), re_n: float, n0: float, form: ti.template(),
+                      phat: ti.template(), grad: ti.template()):
+    """<grad p>_i of the fluid particles (eq. 7), times D0 / n0, in one of two forms.
+
+    ``form`` 0, plain (the paper):  sum_j (p_j - p_i) r_ij / r^2 w_ij
+    ``form`` 1, pmin (K&O 1996):    sum_j (p_j - p^_i) r_ij / r^2 w_ij,  p^_i = min(p_i, p_j)
+
+    Both are exact for a linear field on the full lattice; pmin adds a
+    repulsion between close particles that suppresses tensile clumping.
+    """
     for i in range(n):
-        gvec = ti.Vector([0.0, 0.0, 0.0])
-        if info[i].kind == FLUID:
-            xi = dyn[i].x
-            pref = dyn[i].p
-            if ti.static(use_pmin):
+        pref = dyn[i].p
+        if ti.static(form == 1):
+            if in_solve(info[i].kind):
+                xi = dyn[i].x
                 for k in range(nb_start[i], nb_start[i + 1]):
                     j = nb_j[k]
                     if in_solve(info[j].kind) and (dyn[j].x - xi).norm() < re_n:
                         pref = ti.min(pref, dyn[j].p)
+        phat[i] = pref
+    for i in range(n):
+        gvec = ti.Vector([0.0, 0.0, 0.0])
+        if info[i].kind == FLUID:
+            xi = dyn[i].x
+            pi = dyn[i].p
             for k in range(nb_start[i], nb_start[i + 1]):
                 j = nb_j[k]
                 if in_solve(info[j].kind):
@@ -177,9 +189,16 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                     r2 = rij.norm_sqr()
                     w = weight(ti.sqrt(r2), re_n)
                     if w > 0.0:
-                        gvec += (dyn[j].p - pref) / r2 * w * rij
+                        dp = dyn[j].p - pi
+                        if ti.static(form == 1):
+                            dp = dyn[j].p - phat[i]
+                        gvec += dp / r2 * w * rij
             gvec *= 3.0 / n0
         grad[i] = gvec
+
+
+#: numerics.gradient -> the ``form`` of :func:`pressure_gradient`
+GRADIENT_FORMS = {"plain": 0, "pmin": 1}
 
 
 @ti.kernel

@@ -1,0 +1,61 @@
+"""Dam break (Martin & Moyce 1952, n^2 = 2): the `ci` preset end to end, and its output folder."""
+
+import json
+
+import meshio
+import numpy as np
+import pytest
+
+from tmps import runner, scene
+from tmps.io.output import VTU_FIELDS, read_series
+
+
+@pytest.fixture(scope="module")
+def ci_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dam_break_ci")
+    sc = scene.load("dam_break")
+    cfg = sc.config("ci")
+    info = runner.run(sc, cfg, out, progress=False)
+    return out, info, cfg
+
+
+def test_front_matches_martin_moyce(ci_run):
+    out, info, cfg = ci_run
+    s = info["summary"]
+    # the run must cover the whole of Table 2 (T up to 3.33) for the RMS to mean what it says
+    assert s["reference_points_covered"] == s["reference_points"]
+    # issue bound: 10 % RMS relative error of Z(T) over the table's range, at a/d = 12
+    assert s["front_rms_error_martin_moyce"] < 0.10, s["headline"]
+
+
+def test_no_particle_leaves_the_tank(ci_run):
+    out, info, cfg = ci_run
+    # particles behind a wall face or past the far wall would be a leaking boundary
+    assert info["summary"]["max_outside"] == 0
+
+
+def test_output_folder_is_complete(ci_run):
+    out, info, cfg = ci_run
+    meta = json.loads((out / "run.json").read_text())
+    for key in ("config", "derived", "versions", "arch", "wall_s", "steps", "summary", "gravity", "status"):
+        assert key in meta
+    assert meta["status"] == "finished"
+    assert meta["config"]["numerics"]["spacing"] == pytest.approx(cfg.numerics.spacing)
+    # one frame at t = 0 and one per output interval
+    frames = sorted((out / "particles").glob("*.vtu"))
+    assert len(frames) == int(round(cfg.run.t_end / cfg.output.interval)) + 1
+    pvd = (out / "particles.pvd").read_text()
+    assert pvd.count("<DataSet") == len(frames)
+    mesh = meshio.read(frames[-1])
+    for name in VTU_FIELDS:
+        assert name in mesh.point_data
+    assert len(mesh.points) == meta["particles"]["total"]
+    assert set(np.unique(mesh.point_data["kind"])) <= {0, 1, 2}
+    # ids are a permutation: the cell sort never loses or duplicates a particle
+    ids = np.sort(mesh.point_data["id"])
+    np.testing.assert_array_equal(ids, np.arange(len(ids)))
+    series = read_series(out / "series.csv")
+    assert {"t", "front", "T", "Z"} <= set(series)
+    assert np.all(np.diff(series["t"]) > 0)
+    # no temporary files left behind by the atomic writer
+    assert not list(out.rglob("*.tmp"))

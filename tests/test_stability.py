@@ -1,0 +1,57 @@
+"""Hard cases: the surge hitting the far wall, a too-large dt cap, and the NaN guard."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tmps import runner, scene
+from tmps.errors import StabilityError
+from tmps.simulation import Simulation
+
+
+def test_surge_hits_far_wall_and_stays_in_the_tank(tmp_path):
+    sc = scene.load("dam_break")
+    cfg = sc.config("wall", [{"output": {"vtu": False}}])
+    info = runner.run(sc, cfg, tmp_path, progress=False)
+    s = info["summary"]
+    # the run finished at t_end, and the surge reached the far wall (Z = tank_length / a)
+    assert info["status"] == "finished"
+    assert info["t"] == pytest.approx(cfg.run.t_end)
+    series = (tmp_path / "series.csv").read_text().splitlines()
+    Z = np.array([float(r.split(",")[3]) for r in series[1:]])
+    assert Z.max() >= cfg.scene.tank_length / cfg.scene.column_width - 0.1
+    # every fluid particle stayed inside the tank's faces through the impact and run-up
+    assert s["max_outside"] == 0
+
+
+def test_too_large_dt_cap_is_limited_by_courant_and_force(tmp_path):
+    sc = scene.load("dam_break")
+    cfg = sc.config("ci", [{"numerics": {"dt_max": 0.5}, "run": {"t_end": 0.1},
+                            "output": {"vtu": False}}])
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        d = sim.derived
+        # at rest only the body-force limit k sqrt(d/|g|) binds: dt_max = 0.5 s is ignored
+        assert sim.dt == pytest.approx(d.dt_force)
+        worst = 0.0
+        while sim.t < cfg.run.t_end:
+            info = sim.advance()
+            worst = max(worst, info["courant"])
+            assert math.isfinite(info["vmax"])
+            assert info["dt"] <= max(d.dt_force, cfg.numerics.courant * d.d / max(info["vmax"], 1e-12)) * 1.0001
+        # the step that follows a speed-up may overshoot C = 0.2 a little, never the guard's 1
+        assert worst < 0.5
+
+
+def test_nan_stops_with_a_clear_message():
+    sc = scene.load("dam_break")
+    cfg = sc.config("ci")
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        sim.advance()
+        a = sim.particles.to_numpy(("v", "kind"))
+        k = int(np.argmax(a["kind"] == 0))
+        v = sim.particles.dyn.v.to_numpy()
+        v[k] = np.nan
+        sim.particles.dyn.v.from_numpy(v)
+        with pytest.raises(StabilityError, match=r"non-finite state at step 2, t = .* particle id \d+"):
+            sim.advance()

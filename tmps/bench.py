@@ -1,0 +1,225 @@
+"""``tmps bench``: timings that go into BENCHMARKS.md (never into tests).
+
+- ``dam_break``: the dam break at three resolutions: particles, steps, wall
+  time, particle-steps/s, simulated seconds per wall hour, mean CG
+  iterations and the front error against Martin & Moyce, so speed stands
+  next to error.
+- ``grid``: dense counting-sort grid vs sparse pointer grid, time to bin
+  the particles and build the neighbour list, on a compact and on a
+  mostly-empty domain.
+- ``precision``: the dam break ``ci`` preset in float32 and float64 (one
+  process each, since the precision is fixed at ``ti.init``).
+
+Every section is appended to the Markdown file with the command, machine
+and date.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    threads = os.environ.get("TMPS_THREADS", str(os.cpu_count()))
+    return f"{cpu}, {os.cpu_count()} cores, {threads} Taichi threads, {platform.system()}"
+
+
+def append(path, title: str, command: str, lines: list[str], arch: str) -> None:
+    today = _dt.date.today().isoformat()
+    block = [f"\n## {title}\n", f"- command: `{command}`", f"- machine: {machine()}; arch {arch}",
+             f"- date: {today}", ""] + lines + [""]
+    p = Path(path)
+    old = p.read_text() if p.exists() else "# Benchmarks\n\nAppended by `tmps bench`; newest last.\n"
+    from .io.atomic import write_text
+
+    write_text(p, old.rstrip("\n") + "\n" + "\n".join(block))
+    print("\n".join(block))
+
+
+def _dam_break_rows(arch: str, quick: bool, precision: str = "f64"):
+    from . import backend, runner, scene
+
+    backend.init(arch, precision)
+    sc = scene.load("dam_break")
+    a = sc.module.A
+    rows = []
+    for ratio in ((6, 8, 10) if quick else (8, 12, 20)):
+        cfg = sc.config("ci", [{"numerics": {"spacing": a / ratio, "precision": precision},
+                                "output": {"vtu": False}}])
+        with tempfile.TemporaryDirectory() as tmp:
+            info = runner.run(sc, cfg, tmp, progress=False)
+        s = info["summary"]
+        rows.append(dict(ratio=ratio, particles=info["particles"]["total"], fluid=info["particles"]["fluid"],
+                         steps=info["steps"], wall=info["wall_s"], pps=info["particle_steps_per_s"],
+                         sim_per_hour=info["t"] / info["wall_s"] * 3600, cg=info["cg_iterations_mean"],
+                         err=s["front_rms_error_martin_moyce"], err_ko=s["front_rms_error_koshizuka_oka"]))
+    return rows
+
+
+def bench_dam_break(args) -> None:
+    rows = _dam_break_rows(args.arch, args.quick)
+    lines = ["Dam break `ci` physics (a = 0.05715 m, quasi-2D, 4 spacings wide, to T = 3.5), f64, "
+             "wall time includes kernel compilation of the first resolution.", "",
+             "| a/d | particles (fluid) | steps | wall s | particle-steps/s | sim s per wall h | mean CG it "
+             "| front RMS err vs M&M | vs K&O MPS |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['ratio']} | {r['particles']} ({r['fluid']}) | {r['steps']} | {r['wall']:.1f} | "
+                     f"{r['pps']:.3g} | {r['sim_per_hour']:.3g} | {r['cg']:.1f} | {100 * r['err']:.1f} % | "
+                     f"{100 * r['err_ko']:.1f} % |")
+    append(args.file, "Dam break: speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
+def _time_grid(grid_name: str, layout_x, kind, lo, hi, r: float, repeats: int):
+    from .neighbors import GRIDS, GridSpec, NeighborList
+    from .state import Particles
+
+    import taichi as ti
+
+    p = Particles(len(layout_x))
+    p.load(layout_x, kind)
+    grid = GRIDS[grid_name](GridSpec(np.asarray(lo) - r, np.asarray(hi) + r, r), len(layout_x))
+    nl = NeighborList(len(layout_x), 40 * len(layout_x))
+    grid.bin(p)
+    nl.build(grid, p, r)  # compile + size the list
+    ti.sync()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        grid.bin(p)
+        nl.build(grid, p, r)
+    ti.sync()
+    dt = (time.perf_counter() - t0) / repeats
+    pairs = nl.total
+    for obj in (nl, grid, p):
+        obj.destroy()
+    return dt, pairs
+
+
+def bench_grid(args) -> None:
+    from . import backend
+    from .state import Kind
+
+    backend.init(args.arch, "f64")
+    d = 0.02
+    r = 2.5 * d
+    cases = []
+    # compact: a block of water filling its box
+    ax = (np.arange(40) + 0.5) * d
+    x = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+    cases.append(("compact block 40^3", x, (0, 0, 0), (0.8, 0.8, 0.8)))
+    # mostly empty: a 0.15 m deep sheet on a 10.3 m x 0.9 m floor in a box 1 m high
+    ax_x = (np.arange(int(10.3 / d)) + 0.5) * d
+    ax_y = (np.arange(int(0.9 / d)) + 0.5) * d
+    ax_z = (np.arange(int(0.15 / d)) + 0.5) * d
+    x = np.stack(np.meshgrid(ax_x, ax_y, ax_z, indexing="ij"), -1).reshape(-1, 3)
+    cases.append(("channel sheet 10.3 x 0.9 x 0.15 m in a 1 m high box", x, (0, 0, 0), (10.3, 0.9, 1.0)))
+    lines = ["Time to bin the particles and build the CSR neighbour list (r = 2.5 d), mean of repeats.", "",
+             "| case | particles | grid | ms per build | pairs |", "|---|---|---|---|---|"]
+    for name, x, lo, hi in cases:
+        kind = np.full(len(x), Kind.FLUID, np.int32)
+        for g in ("dense", "sparse"):
+            dt, pairs = _time_grid(g, x, kind, lo, hi, r, 3 if args.quick else 10)
+            lines.append(f"| {name} | {len(x)} | {g} | {1e3 * dt:.1f} | {pairs} |")
+    append(args.file, "Neighbour grid: dense counting sort vs sparse pointer blocks",
+           " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
+def bench_precision(args) -> None:
+    lines = ["Dam break `ci` preset, one process per precision.", "",
+             "| precision | particles | steps | wall s | particle-steps/s | mean CG it | front RMS err vs M&M |",
+             "|---|---|---|---|---|---|---|"]
+    for prec in ("f32", "f64"):
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [sys.executable, "-m", "tmps.cli", "run", "dam_break", "--preset", "ci", "--precision", prec,
+                   "--out", tmp, "--no-progress", "--arch", args.arch, "--set", "output.vtu=false"]
+            subprocess.run(cmd, check=True, capture_output=True)
+            info = json.loads((Path(tmp) / "run.json").read_text())
+        s = info["summary"]
+        lines.append(f"| {prec} | {info['particles']['total']} | {info['steps']} | {info['wall_s']:.1f} | "
+                     f"{info['particle_steps_per_s']:.3g} | {info['cg_iterations_mean']:.1f} | "
+                     f"{100 * s['front_rms_error_martin_moyce']:.1f} % |")
+    append(args.file, "Precision: float32 vs float64", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
+#: PPE variants swept by ``tmps bench ppe``: (label, numerics overrides)
+PPE_VARIANTS = [
+    ("density source, gamma 1 (K&O), re_lap 2.1", {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1}),
+    ("density source, gamma 1, alpha 1e-7", {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1,
+                                             "compressibility": 1e-7}),
+    ("mixed, gamma 0.2, re_lap 2.1", {"source": "mixed", "relaxation": 0.2, "re_laplacian": 2.1}),
+    ("mixed, gamma 0.01, re_lap 2.1", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 2.1}),
+    ("mixed, gamma 0.2, re_lap 3.1", {"source": "mixed", "relaxation": 0.2, "re_laplacian": 3.1}),
+    ("mixed, gamma 0.01, re_lap 3.1 (default)", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1}),
+    ("mixed, gamma 0.01, re_lap 3.1, alpha 1e-6", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1,
+                                                   "compressibility": 1e-6}),
+]
+
+
+def bench_ppe(args) -> None:
+    """Source term, relaxation gamma, compressibility alpha and Laplacian radius against
+    accuracy (dam-break front, hydrostatic pressure, resting kinetic energy) and CG iterations."""
+    from . import backend, runner, scene
+
+    backend.init(args.arch, "f64")
+    db, hs = scene.load("dam_break"), scene.load("hydrostatic")
+    lines = ["Dam break `ci` (a/d = 12) and hydrostatic `ci` (1.5 s), f64. KE: mean kinetic energy of the "
+             "hydrostatic tank in the middle and last third of the run (J; 1 kg of water).", "",
+             "| variant | dam-break front err | CG it | wall s | hydrostatic bottom p err | deep p err "
+             "| KE middle third | KE last third | CG it | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for label, num in (PPE_VARIANTS[:2] if args.quick else PPE_VARIANTS):
+        row = [label]
+        for sc in (db, hs):
+            cfg = sc.config("ci", [{"numerics": num, "output": {"vtu": False}}])
+            with tempfile.TemporaryDirectory() as tmp:
+                try:
+                    info = runner.run(sc, cfg, tmp, progress=False)
+                except Exception as err:  # a variant that blows up is a result too
+                    row += [f"failed: {str(err)[:60]}", "", ""] if sc is db else [f"failed: {str(err)[:60]}"] + [""] * 4
+                    continue
+                from .io.output import read_series
+
+                series = read_series(Path(tmp) / "series.csv")
+            s = info["summary"]
+            if sc is db:
+                row += [f"{100 * s['front_rms_error_martin_moyce']:.1f} %", f"{info['cg_iterations_mean']:.1f}",
+                        f"{info['wall_s']:.0f}"]
+            else:
+                ke = series["kinetic_energy"]
+                k = len(ke) // 3
+                row += [f"{100 * s['bottom_pressure_rel_error']:+.2f} %", f"{100 * s['deep_pressure_rel_error']:+.2f} %",
+                        f"{ke[k:2 * k].mean():.2e}", f"{ke[2 * k:].mean():.2e}", f"{info['cg_iterations_mean']:.1f}",
+                        f"{info['wall_s']:.0f}"]
+        lines.append("| " + " | ".join(row) + " |")
+    append(args.file, "PPE source, relaxation, compressibility and Laplacian radius against accuracy",
+           " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
+def main(args) -> int:
+    what = args.what
+    if what in ("precision", "all"):
+        bench_precision(args)  # subprocesses first: this process has not called ti.init yet
+    if what in ("dam_break", "all"):
+        bench_dam_break(args)
+    if what in ("grid", "all"):
+        bench_grid(args)
+    if what in ("ppe", "all"):
+        bench_ppe(args)
+    return 0
