@@ -102,7 +102,9 @@ def measure(sim) -> dict:
     aw = sim.layout.extra["a"]
     g = float(np.linalg.norm(sim.derived.gravity))
     z = front(x, d)
-    outside = int(np.sum((x[:, 0] < 0) | (x[:, 0] > lx) | (x[:, 1] < 0) | (x[:, 1] > ly) | (x[:, 2] < 0)))
+    tol = 1e-6 * d  # the wall guard puts particles exactly on a face: allow round-off, nothing more
+    outside = int(np.sum((x[:, 0] < -tol) | (x[:, 0] > lx + tol) | (x[:, 1] < -tol) | (x[:, 1] > ly + tol)
+                         | (x[:, 2] < -tol)))
     return {"t": sim.t, "front": z, "T": sim.t * np.sqrt(2 * g / aw), "Z": z / aw,
             "kinetic_energy": 0.5 * sim.cfg.fluid.density * d**3 * float(np.sum(v * v)),
             "outside": outside}

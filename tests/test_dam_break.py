@@ -43,7 +43,7 @@ def test_output_folder_is_complete(ci_run):
     assert meta["config"]["numerics"]["spacing"] == pytest.approx(cfg.numerics.spacing)
     # one frame at t = 0 and one per output interval
     frames = sorted((out / "particles").glob("*.vtu"))
-    assert len(frames) == int(round(cfg.run.t_end / cfg.output.interval)) + 1
+    assert len(frames) == int(cfg.run.t_end / cfg.output.interval + 1e-9) + 1
     pvd = (out / "particles.pvd").read_text()
     assert pvd.count("<DataSet") == len(frames)
     mesh = meshio.read(frames[-1])

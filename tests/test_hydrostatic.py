@@ -33,7 +33,8 @@ def settled():
             x, pr, kind = a["x"][order], a["p"][order], a["kind"][order]
             fluid = kind == Kind.FLUID
             L = cfg.scene.length
-            rec["xy_out"] += int(np.sum(fluid & ((x[:, :2] < 0) | (x[:, :2] > L)).any(axis=1)))
+            tol = 1e-6 * sim.derived.d
+            rec["xy_out"] += int(np.sum(fluid & ((x[:, :2] < -tol) | (x[:, :2] > L + tol)).any(axis=1)))
             if sim.t >= 0.5 * t_end:  # average over the settled second half
                 rec["pb"].append(prof["p_bottom"])
                 rec["pb_ref"].append(prof["p_bottom_ref"])
@@ -73,7 +74,7 @@ def test_bottom_pressure(settled):
 def test_no_particle_through_a_wall(settled):
     s = settled
     # the floor's face is at z = 0, the side walls' at x, y = 0 and L
-    assert s["zmin"].min() >= 0.0
+    assert s["zmin"].min() >= -1e-6 * s["d"]  # round-off of the wall guard, which puts particles on the face
     assert s["xy_out"] == 0
 
 

@@ -94,8 +94,8 @@ def _pairs_dense(fill: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.te
         base = 0
         if ti.static(fill):
             base = nb_start[i]
-        for off in ti.static(ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2)))):
-            c = ci + off
+        for ox, oy, oz in ti.ndrange((-1, 2), (-1, 2), (-1, 2)):  # a serial loop: small code, fast compile
+            c = ci + ti.Vector([ox, oy, oz])
             if info[i].kind != DUMMY and (c >= 0).all() and (c < dims).all():
                 lc = linear(c, dims)
                 for j in range(start[lc], start[lc + 1]):
@@ -165,8 +165,8 @@ def _pairs_sparse(fill: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.t
         base = 0
         if ti.static(fill):
             base = nb_start[i]
-        for off in ti.static(ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2)))):
-            c = ci + off
+        for ox, oy, oz in ti.ndrange((-1, 2), (-1, 2), (-1, 2)):
+            c = ci + ti.Vector([ox, oy, oz])
             if info[i].kind != DUMMY and (c >= 0).all() and (c < dims).all():
                 for k in range(ti.length(lists.parent(), c)):
                     j = lists[c[0], c[1], c[2], k]

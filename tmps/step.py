@@ -28,8 +28,6 @@ def advance(sim) -> dict:
     if num.collision_distance > 0:
         ops.collision(p.n, p.dyn, p.info, nl.start, nl.j, num.collision_distance * d.d,
                       num.collision_restitution, dt, p.dv)           # K&O: close pairs stop approaching
-    ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.j, d.d,
-                     num.collision_restitution)                      # no fluid particle behind a wall face
     if not mixed:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n* and surface (density source)
@@ -39,6 +37,8 @@ def advance(sim) -> dict:
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
                           ops.GRADIENT_FORMS[num.gradient], p.phat, p.acc)  # grad p at x*
     ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho)                  # u += -dt/rho grad p; x += dt u'
+    ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.j, d.d,
+                     num.collision_restitution)                      # no fluid particle behind a wall face
     sim.t += dt
     sim.step += 1
     vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
