@@ -138,7 +138,7 @@ def _cg_iteration(n: ti.i32, dyn: ti.template(), diag: ti.template(), mstart: ti
     rr = ti.f64(0.0)
     for i in range(n):
         if cg[None].done == 0:
-            alpha = cg[None].alpha
+            alpha = ti.cast(cg[None].alpha, float)
             dyn[i].p += alpha * q[i]
             ri = r[i] - alpha * aq[i]
             zi = ri / diag[i]
@@ -155,7 +155,7 @@ def _cg_iteration(n: ti.i32, dyn: ti.template(), diag: ti.template(), mstart: ti
             cg[None].done = 1
     for i in range(n):
         if cg[None].done == 0:
-            q[i] = z[i] + cg[None].beta * q[i]
+            q[i] = z[i] + ti.cast(cg[None].beta, float) * q[i]
 
 
 @ti.kernel
