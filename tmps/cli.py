@@ -20,14 +20,45 @@ def _overrides(args) -> list[dict]:
     return over
 
 
+def _resume_config(args):
+    """Scene and config of an existing run folder, with --t-end / --set applied on top."""
+    import json
+
+    from . import config as config_mod, scene as scene_mod
+    from .errors import ConfigError
+
+    run_json = Path(args.resume) / "run.json"
+    if not run_json.is_file():
+        raise ConfigError(f"--resume {args.resume}: no run.json there (not a tmps output folder)")
+    meta = json.loads(run_json.read_text())
+    sc = scene_mod.load(meta["scene_file"])
+    data = config_mod.deep_merge(meta["config"], {})
+    for o in _overrides(args):
+        data = config_mod.deep_merge(data, o)
+    return sc, config_mod.load(data, sc.module.Params), Path(args.resume)
+
+
 def cmd_run(args) -> int:
     from . import backend, runner, scene as scene_mod
+    from .errors import ConfigError
 
-    sc = scene_mod.load(args.scene)
-    cfg = sc.config(args.preset, _overrides(args))
-    out = Path(args.out or f"runs/{sc.name}_{args.preset}")
+    if args.resume:
+        if args.scene:
+            raise ConfigError("give either SCENE or --resume RUN_DIR, not both")
+        sc, cfg, out = _resume_config(args)
+        args.preset = "resumed"
+    else:
+        if not args.scene:
+            raise ConfigError("tmps run needs a SCENE (or --resume RUN_DIR)")
+        sc = scene_mod.load(args.scene)
+        cfg = sc.config(args.preset, _overrides(args))
+        out = Path(args.out or f"runs/{sc.name}_{args.preset}")
     backend.init(args.arch, cfg.numerics.precision)
-    info = runner.run(sc, cfg, out, progress=not args.no_progress)
+    try:
+        info = runner.run(sc, cfg, out, progress=not args.no_progress, resume=bool(args.resume))
+    except runner.Interrupted as err:
+        print(f"tmps: {err}", file=sys.stderr)
+        return 130
     summary = info.get("summary", {})
     headline = summary.get("headline", "")
     print(f"{sc.name} {args.preset}: {info['t']:.4g} s simulated in {info['steps']} steps, "
@@ -69,8 +100,9 @@ def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="tmps", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
 
-    def scene_args(p):
-        p.add_argument("scene", help="scene name (scenes/NAME.py) or path to a scene file")
+    def scene_args(p, optional=False):
+        p.add_argument("scene", nargs="?" if optional else None,
+                       help="scene name (scenes/NAME.py) or path to a scene file")
         p.add_argument("--preset", default="ci", help="preset of the scene (default: ci)")
         p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                        help="override one parameter, e.g. --set numerics.spacing=0.005 (repeatable)")
@@ -78,7 +110,8 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument("--precision", choices=("f32", "f64"), help="floating-point precision")
 
     p = sub.add_parser("run", help="run a scene and write its output folder")
-    scene_args(p)
+    scene_args(p, optional=True)
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its newest checkpoint")
     p.add_argument("--out", help="output folder (default runs/SCENE_PRESET)")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"), help="Taichi backend (default cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

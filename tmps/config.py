@@ -92,7 +92,15 @@ class Run:
     max_steps: int = param(0, "", 0, 10**9, doc="stop after this many steps (0: no limit)")
 
 
-SECTIONS = {"fluid": Fluid, "physics": Physics, "numerics": Numerics, "output": Output, "run": Run}
+@dataclass(frozen=True)
+class Checkpoint:
+    interval: float = param(0.1, "s", 0.0, 1e5, lo_open=True, doc="simulated time between checkpoints")
+    wall_interval: float = param(600.0, "s", 1.0, 1e6, doc="wall time between checkpoints, whichever comes first")
+    keep: int = param(2, "", 1, 1000, doc="how many of the newest checkpoints are kept")
+
+
+SECTIONS = {"fluid": Fluid, "physics": Physics, "numerics": Numerics, "output": Output, "run": Run,
+            "checkpoint": Checkpoint}
 
 
 @dataclass(frozen=True)
@@ -102,6 +110,7 @@ class Config:
     numerics: Numerics
     output: Output
     run: Run
+    checkpoint: Checkpoint
     scene: Any  # the scene file's own frozen dataclass of parameters
 
     def to_dict(self) -> dict:

@@ -1,18 +1,35 @@
-"""Drive a simulation to its end time, writing the output folder as it goes."""
+"""Drive a simulation to its end time, writing the output folder as it goes.
+
+Nothing is lost when a run stops: every file is written atomically, a
+checkpoint is written every ``checkpoint.interval`` simulated seconds or
+``checkpoint.wall_interval`` wall seconds (whichever comes first), at the
+end, and on SIGINT/SIGTERM; ``resume=True`` continues from the newest
+checkpoint, rewinding the particle series and series.csv to it, so frames
+are neither duplicated nor skipped. A stability error keeps the last good
+checkpoint and records the reason in run.json.
+"""
 
 from __future__ import annotations
 
+import os
 import platform
+import signal
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from . import __version__, backend
 from .config import derive
-from .errors import StabilityError
+from .errors import StabilityError, TmpsError
+from .io import checkpoint as ckpt
 from .io.output import OutputDir, read_series
 from .simulation import Simulation
+
+
+class Interrupted(TmpsError):
+    """SIGINT or SIGTERM arrived; a checkpoint was written."""
 
 
 def versions() -> dict:
@@ -23,52 +40,110 @@ def versions() -> dict:
             "meshio": meshio.__version__, "python": platform.python_version()}
 
 
-def run(scene, cfg, out_dir, progress: bool = True) -> dict:
-    """Run ``scene`` with ``cfg`` into ``out_dir``; returns the run.json contents."""
+class _Signals:
+    """Turn SIGINT/SIGTERM into a flag the step loop polls (restored on exit)."""
+
+    def __init__(self):
+        self.caught = None
+        self._old = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: leave the handlers alone
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        self.caught = signal.Signals(signum).name
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dict:
+    """Run ``scene`` with ``cfg`` into ``out_dir`` (or continue it); returns the run.json contents."""
     out = OutputDir(out_dir)
     layout = scene.build(cfg)
     info = {
         "scene": scene.name, "scene_file": str(scene.path), "status": "running",
         "arch": backend.current()["arch"], "precision": cfg.numerics.precision,
-        "versions": versions(), "machine": {"platform": platform.platform(), "cpus": _cpus()},
+        "versions": versions(), "machine": {"platform": platform.platform(), "cpus": os.cpu_count() or 1},
         "config": cfg.to_dict(), "derived": derive(cfg).to_dict(),
         "gravity": list(cfg.physics.gravity), "command": " ".join(sys.argv),
     }
     wall0 = time.perf_counter()
     sim = Simulation(cfg, layout)
     info["particles"] = {"total": sim.particles.n, "fluid": sim.fluid_count}
-    out.write_run_json(info)
-    t_end, out_cfg = cfg.run.t_end, cfg.output
-    bar = _progress(t_end, progress)
-    cg_total = 0
+    t_end, out_cfg, ck_cfg = cfg.run.t_end, cfg.output, cfg.checkpoint
+    eps = 1e-9 * max(1.0, t_end)
+    book = {"frames": [], "next_frame": out_cfg.interval, "next_series": out_cfg.series_interval,
+            "next_ckpt": ck_cfg.interval}
+    if resume:
+        path = ckpt.latest(out.root)
+        if path is None:
+            raise TmpsError(f"--resume {out.root}: no checkpoint in {ckpt.folder(out.root)}")
+        state = ckpt.load(path)
+        sim.restore(state)
+        book = {k: state["meta"][k] for k in book}
+        out.rewind(book["frames"], sim.t + eps)
+        info["resumed_from"] = str(path)
+    steps0, cg_total, last_ckpt_wall = sim.step, 0, time.perf_counter()
+    status, bar = "interrupted", _progress(t_end, progress, sim.t)
+
+    def save():
+        nonlocal last_ckpt_wall
+        book["frames"] = list(out.frames)
+        info["last_checkpoint"] = str(ckpt.save(out.root, sim, book, ck_cfg.keep))
+        last_ckpt_wall = time.perf_counter()
+
     try:
-        out.add_row(scene.measure(sim))
-        if out_cfg.vtu:
-            out.write_frame(sim.particles, sim.t)
-        next_series = out_cfg.series_interval
-        next_frame = out_cfg.interval
-        eps = 1e-9 * max(1.0, t_end)
-        while sim.t < t_end - eps and not (cfg.run.max_steps and sim.step >= cfg.run.max_steps):
-            target = min(next_series, t_end)
-            if target - sim.t < sim.dt:           # land exactly on the next sample time
-                sim.dt = max(target - sim.t, 1e-3 * sim.dt)
-            step = sim.advance()
-            cg_total += step["cg_iterations"]
-            if bar is not None:
-                bar.update(step["dt"])
-                el = time.perf_counter() - wall0
-                bar.set_postfix(steps=sim.step, steps_s=f"{sim.step / el:.1f}", cg=step["cg_iterations"])
-            if sim.t >= next_series - eps:
+        with _Signals() as signals:
+            if not resume:
                 out.add_row(scene.measure(sim))
-                next_series += out_cfg.series_interval
-            if sim.t >= next_frame - eps:
                 if out_cfg.vtu:
                     out.write_frame(sim.particles, sim.t)
                 out.flush_series()
-                next_frame += out_cfg.interval
-        status = "finished"
+                save()                                    # a failure before the first interval can resume too
+            out.write_run_json(info)
+            while sim.t < t_end - eps and not (cfg.run.max_steps and sim.step >= cfg.run.max_steps):
+                target = min(book["next_series"], t_end)
+                if target - sim.t < sim.dt:           # land exactly on the next sample time
+                    sim.dt = max(target - sim.t, 1e-3 * sim.dt)
+                step = sim.advance()
+                cg_total += step["cg_iterations"]
+                if bar is not None:
+                    bar.update(step["dt"])
+                    rate = (sim.step - steps0) / (time.perf_counter() - wall0)
+                    bar.set_postfix(steps=sim.step, steps_s=f"{rate:.1f}", cg=step["cg_iterations"])
+                if sim.t >= book["next_series"] - eps:
+                    out.add_row(scene.measure(sim))
+                    book["next_series"] += out_cfg.series_interval
+                if sim.t >= book["next_frame"] - eps:
+                    if out_cfg.vtu:
+                        out.write_frame(sim.particles, sim.t)
+                    out.flush_series()
+                    book["next_frame"] += out_cfg.interval
+                if sim.t >= book["next_ckpt"] - eps or time.perf_counter() - last_ckpt_wall > ck_cfg.wall_interval:
+                    out.flush_series()
+                    while book["next_ckpt"] <= sim.t + eps:
+                        book["next_ckpt"] += ck_cfg.interval
+                    save()
+                if signals.caught:
+                    out.flush_series()
+                    save()
+                    raise Interrupted(f"{signals.caught} at step {sim.step}, t = {sim.t:.6g} s; "
+                                      f"checkpoint written, continue with: tmps run --resume {out.root}")
+            out.flush_series()
+            save()
+            status = "finished"
     except StabilityError as err:
         status = "failed"
+        info["error"] = str(err)
+        raise
+    except Interrupted as err:
         info["error"] = str(err)
         raise
     finally:
@@ -76,26 +151,22 @@ def run(scene, cfg, out_dir, progress: bool = True) -> dict:
             bar.close()
         out.flush_series()
         wall = time.perf_counter() - wall0
-        info.update(status=status if "status" in locals() else "interrupted", wall_s=wall, steps=sim.step,
-                    t=sim.t, cg_iterations_mean=cg_total / max(1, sim.step),
-                    particle_steps_per_s=sim.particles.n * sim.step / max(wall, 1e-9))
-        if info["status"] == "finished":
+        done = sim.step - steps0
+        info.update(status=status, wall_s=wall, steps=sim.step, steps_this_process=done, t=sim.t,
+                    cg_iterations_mean=cg_total / max(1, done),
+                    particle_steps_per_s=sim.particles.n * done / max(wall, 1e-9))
+        if status == "finished":
             info["summary"] = scene.summarize(read_series(out.root / "series.csv"), cfg, layout)
         out.write_run_json(info)
         sim.destroy()
     return info
 
 
-def _cpus() -> int:
-    import os
-
-    return os.cpu_count() or 1
-
-
-def _progress(total: float, enabled: bool):
+def _progress(total: float, enabled: bool, start: float = 0.0):
     if not enabled:
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="s", unit_scale=False, mininterval=1.0, disable=None, bar_format=(
-        "{l_bar}{bar}| {n:.4f}/{total:.4f} s sim [{elapsed}<{remaining}{postfix}]"), file=sys.stderr)
+    return tqdm(total=total, initial=start, unit="s", unit_scale=False, mininterval=1.0, disable=None,
+                bar_format="{l_bar}{bar}| {n:.4f}/{total:.4f} s sim [{elapsed}<{remaining}{postfix}]",
+                file=sys.stderr)

@@ -77,6 +77,17 @@ class Simulation:
         self.dt = self.next_dt(self.last["vmax"])
         self.fluid_count = int(np.sum(layout.kind == Kind.FLUID))
 
+    def restore(self, state: dict) -> None:
+        """Continue from a checkpoint (see :mod:`tmps.io.checkpoint`): particles, clock, dt."""
+        meta = state["meta"]
+        if meta["n"] > self.particles.capacity:
+            raise ConfigError(f"checkpoint holds {meta['n']} particles, more than this scene's capacity "
+                              f"{self.particles.capacity}")
+        self.particles.load(state["x"], state["kind"], v=state["v"], normal=state["normal"],
+                            pressure=state["p"], ids=state["id"])
+        self.t, self.step, self.dt = float(meta["t"]), int(meta["step"]), float(meta["dt"])
+        self.last = dict(meta["last"])
+
     def next_dt(self, vmax: float) -> float:
         """min(dt_max, C d / u_max, viscous limit, body-force limit)."""
         num, d = self.cfg.numerics, self.derived

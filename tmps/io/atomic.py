@@ -2,12 +2,17 @@
 
 A reader (or a run killed at any moment) sees either the old file, the new
 one, or none: never half a file.
+
+Fault injection for the crash-safety tests: with ``TMPS_FAULT_KILL_AT=NAME``
+in the environment, the process SIGKILLs itself after writing the temporary
+file of ``NAME`` and before renaming it, the worst moment to die.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -24,6 +29,8 @@ def atomic_path(path, suffix: str = ""):
         yield Path(tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
+        if os.environ.get("TMPS_FAULT_KILL_AT") == path.name:
+            os.kill(os.getpid(), signal.SIGKILL)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -61,6 +61,26 @@ class OutputDir:
         lines += ["  </Collection>", "</VTKFile>", ""]
         write_text(self.root / "particles.pvd", "\n".join(lines))
 
+    def rewind(self, frames, t: float) -> None:
+        """Back to a checkpoint: keep ``frames`` and the series rows up to ``t``, drop the rest."""
+        self.frames = [(float(ft), str(name)) for ft, name in frames]
+        for stale in self.root.rglob(".*.tmp"):   # temporary files of writes a crash cut short
+            stale.unlink()
+        keep = {name for _, name in self.frames}
+        for f in (self.root / "particles").glob("*.vtu"):
+            if f"particles/{f.name}" not in keep:
+                f.unlink()
+        self._write_pvd()
+        path = self.root / "series.csv"
+        rows = []
+        if path.exists():
+            with open(path) as fh:
+                for r in csv.DictReader(fh):
+                    if float(r["t"]) <= t:
+                        rows.append({k: _parse(v) for k, v in r.items()})
+        self.rows = rows
+        self.flush_series()
+
     # ------------------------------------------------------------------ series
     def add_row(self, row: dict) -> None:
         self.rows.append(row)
@@ -78,6 +98,13 @@ class OutputDir:
 
     def write_run_json(self, info: dict) -> None:
         write_json(self.root / "run.json", info)
+
+
+def _parse(v: str):
+    try:
+        return int(v)
+    except ValueError:
+        return float(v)
 
 
 def read_series(path) -> dict[str, np.ndarray]:

@@ -1,0 +1,117 @@
+"""Runs that survive: checkpoint and restart, SIGKILL mid-write, SIGINT, a NaN with a usable checkpoint."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from tmps import runner, scene
+from tmps.errors import StabilityError
+from tmps.io import checkpoint as ckpt
+from tmps.io.output import read_series
+from tmps.simulation import Simulation
+
+
+def _final_state(run_dir):
+    state = ckpt.load(ckpt.latest(run_dir))
+    order = np.argsort(state["id"])
+    return state["meta"], state["id"][order], state["x"][order]
+
+
+def test_restart_matches_uninterrupted_run(tmp_path):
+    sc = scene.load("dam_break")
+    n, m = 40, 20
+    quiet = {"output": {"vtu": False}}
+    straight = sc.config("ci", [quiet, {"run": {"max_steps": n + m}}])
+    runner.run(sc, straight, tmp_path / "a", progress=False)
+    first = sc.config("ci", [quiet, {"run": {"max_steps": n}}])
+    runner.run(sc, first, tmp_path / "b", progress=False)
+    runner.run(sc, straight, tmp_path / "b", progress=False, resume=True)
+    ma, ida, xa = _final_state(tmp_path / "a")
+    mb, idb, xb = _final_state(tmp_path / "b")
+    assert ma["step"] == mb["step"] == n + m
+    assert ma["t"] == pytest.approx(mb["t"], rel=1e-12)
+    np.testing.assert_array_equal(ida, idb)  # same particles, same ids
+    # float atomics (cell-sort ranks, CG dot products) may reorder sums on 2 threads, so the runs are
+    # equal to round-off, amplified over 20 steps of a chaotic free-surface flow: far below 1e-6 d
+    d = straight.numerics.spacing
+    assert np.abs(xa - xb).max() < 1e-6 * d
+    # the series continues without a duplicate row at the restart
+    t = read_series(tmp_path / "b" / "series.csv")["t"]
+    assert np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(t, read_series(tmp_path / "a" / "series.csv")["t"], rtol=1e-9)
+
+
+def _cli(*args, env=None):
+    return [sys.executable, "-m", "tmps.cli", *args]
+
+
+def test_sigkill_during_a_frame_write_resumes_without_gap_or_duplicate(tmp_path):
+    out = tmp_path / "run"
+    common = ["--no-progress", "--set", "output.interval=0.02", "--set", "checkpoint.interval=0.01"]
+    env = dict(os.environ, TMPS_FAULT_KILL_AT="000003.vtu")
+    r = subprocess.run(_cli("run", "dam_break", "--out", str(out), "--t-end", "0.1", *common),
+                       env=env, capture_output=True, text=True)
+    assert r.returncode == -signal.SIGKILL, r.stderr[-1500:]
+    # killed between writing frame 3's temporary file and renaming it: frame 3 is absent, not half there
+    assert not (out / "particles" / "000003.vtu").exists()
+    assert (out / "particles" / "000002.vtu").exists()
+    r = subprocess.run(_cli("run", "--resume", str(out), *common[:1]), capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-1500:]
+    frames = sorted(p.name for p in (out / "particles").glob("*.vtu"))
+    assert frames == [f"{k:06d}.vtu" for k in range(6)]  # t = 0, 0.02, ..., 0.1: no gap
+    pvd = (out / "particles.pvd").read_text()
+    times = [float(s.split('"')[1]) for s in pvd.split("timestep=")[1:]]
+    np.testing.assert_allclose(times, np.arange(6) * 0.02, atol=1e-9)  # no duplicate
+    t = read_series(out / "series.csv")["t"]
+    np.testing.assert_allclose(np.diff(t), 0.0025, rtol=1e-6)  # every series row once, none missing
+    assert json.loads((out / "run.json").read_text())["status"] == "finished"
+    assert not list(out.rglob("*.tmp"))  # the orphaned temporary file of the killed write is gone
+
+
+def test_sigint_writes_a_checkpoint_and_exits_130(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_cli("run", "dam_break", "--out", str(out), "--no-progress",
+                                 "--set", "checkpoint.interval=10"), stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (out / "series.csv").exists():
+        time.sleep(0.2)
+    time.sleep(2.0)  # let it take some steps past the t = 0 checkpoint
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err[-1500:]
+    assert "checkpoint written" in err and "--resume" in err
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "interrupted"
+    assert ckpt.load(ckpt.latest(out))["meta"]["step"] > 0
+
+
+def test_nan_stops_and_leaves_a_usable_checkpoint(tmp_path, monkeypatch):
+    sc = scene.load("dam_break")
+    cfg = sc.config("ci", [{"output": {"vtu": False}, "checkpoint": {"interval": 0.01}}])
+    real = Simulation.advance
+
+    def poisoned(self):
+        if self.step == 30:
+            v = self.particles.dyn.v.to_numpy()
+            k = int(np.argmax(self.particles.info.kind.to_numpy()[: self.particles.n] == 0))
+            v[k] = np.nan
+            self.particles.dyn.v.from_numpy(v)
+        return real(self)
+
+    monkeypatch.setattr(Simulation, "advance", poisoned)
+    with pytest.raises(StabilityError, match="non-finite state at step 31"):
+        runner.run(sc, cfg, tmp_path, progress=False)
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert meta["status"] == "failed" and "non-finite" in meta["error"]
+    good = ckpt.load(ckpt.latest(tmp_path))
+    assert 0 < good["meta"]["step"] <= 30 and np.isfinite(good["v"]).all()  # the last good state
+    monkeypatch.setattr(Simulation, "advance", real)
+    resumed = sc.config("ci", [{"output": {"vtu": False}, "run": {"max_steps": good["meta"]["step"] + 10}}])
+    info = runner.run(sc, resumed, tmp_path, progress=False, resume=True)
+    assert info["status"] == "finished" and info["steps"] == good["meta"]["step"] + 10

@@ -1,0 +1,54 @@
+"""Checkpoints: the complete state of a run, written atomically, the last K kept.
+
+A checkpoint ``checkpoints/ckpt_SSSSSSSSS.npz`` (S = step) holds every live
+particle array (position, velocity, pressure, id, kind, normal) in the
+order the simulation holds them, the clock (t, step, and the dt chosen for
+the next step), the output bookkeeping (frames written, next frame and
+series times) and the resolved config it was made with. Restoring it and
+stepping on reproduces the uninterrupted run up to the round-off of
+floating-point atomics (see the restart test for the bound).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+
+ARRAYS = ("x", "v", "p", "id", "kind", "normal")
+
+
+def folder(run_dir) -> Path:
+    return Path(run_dir) / "checkpoints"
+
+
+def save(run_dir, sim, bookkeeping: dict, keep: int) -> Path:
+    """Write the state of ``sim`` plus the runner's ``bookkeeping``; prune to the newest ``keep``."""
+    d = folder(run_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    arrays = sim.particles.to_numpy(ARRAYS)
+    meta = {"t": sim.t, "step": sim.step, "dt": sim.dt, "last": sim.last, "n": sim.particles.n,
+            "config": sim.cfg.to_dict(), **bookkeeping}
+    path = d / f"ckpt_{sim.step:09d}.npz"
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, meta=np.frombuffer(json.dumps(meta, default=float).encode(), dtype=np.uint8), **arrays)
+    for old in sorted(d.glob("ckpt_*.npz"))[:-keep]:
+        old.unlink()
+    return path
+
+
+def latest(run_dir) -> Path | None:
+    files = sorted(folder(run_dir).glob("ckpt_*.npz"))
+    return files[-1] if files else None
+
+
+def load(path) -> dict:
+    """``{"meta": {...}, "x": ..., ...}`` from a checkpoint file."""
+    with np.load(path) as z:
+        out = {k: z[k] for k in ARRAYS}
+        out["meta"] = json.loads(bytes(z["meta"]).decode())
+    return out
