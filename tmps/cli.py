@@ -90,6 +90,23 @@ def cmd_scenes(args) -> int:
     return 0
 
 
+def cmd_render(args) -> int:
+    from . import backend
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # render/ beside tmps/ in a checkout
+    from render.api import parse_size, render_run
+
+    size = parse_size(args.size)
+    views = ("top", "side", "section") if args.view == "all" else (args.view,)
+    backend.init("cpu", "f32")  # rendering never needs the solver's arch or precision
+    out = render_run(args.run_dir, views=views, every=args.every, size=size, mp4=args.mp4,
+                     backend=args.backend, fps=args.fps, log=lambda m: print(m, file=sys.stderr))
+    n = sum(len(v) for v in out["frames"].values())
+    print(f"rendered {n} frames ({', '.join(views)}) with {out['backend']} into {Path(args.run_dir) / 'frames'}"
+          + (f"; {len(out['mp4'])} mp4" if out["mp4"] else ""))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
 
@@ -123,6 +140,17 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("scenes", help="list the scenes and their presets")
     p.set_defaults(func=cmd_scenes)
+
+    p = sub.add_parser("render", help="offscreen PNG frames / MP4 of a run's output folder")
+    p.add_argument("run_dir", help="output folder of a run (finished or still running)")
+    p.add_argument("--view", default="all", choices=("top", "side", "section", "all"))
+    p.add_argument("--every", type=int, default=1, help="render every N-th frame")
+    p.add_argument("--size", default="1280x720", help="image size WxH (even numbers)")
+    p.add_argument("--mp4", action="store_true", help="also write frames/VIEW.mp4")
+    p.add_argument("--fps", type=int, default=10, help="frames per second of the MP4")
+    p.add_argument("--backend", default="auto", choices=("auto", "ggui", "splat"),
+                   help="GGUI (Vulkan) or the Taichi point splatter; auto falls back when no Vulkan driver exists")
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
     p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "all"), help="which benchmark")

@@ -18,17 +18,32 @@ from contextlib import contextmanager
 from pathlib import Path
 
 
+def _file_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_FILE_MODE = _file_mode()
+
+
 @contextmanager
-def atomic_path(path, suffix: str = ""):
-    """Yield a temporary path beside ``path``; rename it over ``path`` on success."""
+def atomic_path(path, keep_extension: bool = False):
+    """Yield a temporary path beside ``path``; rename it over ``path`` on success.
+
+    ``keep_extension`` ends the temporary name in ``path``'s own extension
+    (``.x.mp4.abc.tmp.mp4``), for writers that pick the format from it.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix + ".tmp", dir=path.parent)
+    suffix = ".tmp" + (path.suffix if keep_extension else "")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
     try:
         yield Path(tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
+        os.chmod(tmp, _FILE_MODE)  # mkstemp makes 0600; outputs are ordinary files
         if os.environ.get("TMPS_FAULT_KILL_AT") == path.name:
             os.kill(os.getpid(), signal.SIGKILL)
         os.replace(tmp, path)

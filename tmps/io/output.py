@@ -64,7 +64,7 @@ class OutputDir:
     def rewind(self, frames, t: float) -> None:
         """Back to a checkpoint: keep ``frames`` and the series rows up to ``t``, drop the rest."""
         self.frames = [(float(ft), str(name)) for ft, name in frames]
-        for stale in self.root.rglob(".*.tmp"):   # temporary files of writes a crash cut short
+        for stale in self.root.rglob(".*.tmp*"):  # temporary files of writes a crash cut short
             stale.unlink()
         keep = {name for _, name in self.frames}
         for f in (self.root / "particles").glob("*.vtu"):

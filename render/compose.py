@@ -1,0 +1,27 @@
+"""Finish a frame (time stamp, legend) with matplotlib's Agg canvas, offscreen, at exact pixel size."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def stamp(image: np.ndarray, text: str) -> np.ndarray:
+    """``image`` (h, w, 3 uint8) with ``text`` in its top-left corner, same size."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    h, w = image.shape[:2]
+    dpi = 100
+    fig = Figure(figsize=(w / dpi, h / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.imshow(image, interpolation="nearest")
+    ax.set_axis_off()
+    ax.text(0.012, 0.975, text, transform=ax.transAxes, va="top", ha="left", fontsize=max(8, h // 45),
+            family="monospace", color="black",
+            bbox=dict(boxstyle="round,pad=0.25", facecolor="white", edgecolor="none", alpha=0.8))
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()

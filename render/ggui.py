@@ -1,0 +1,87 @@
+"""GGUI backend: ``ti.ui.Window(show_window=False)`` renders the particles as shaded spheres.
+
+Needs a Vulkan driver (on a CPU machine: Debian's ``mesa-vulkan-drivers``,
+lavapipe). The camera is orthographic and frames the same extent as the
+splatter, so both backends draw the same picture.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from .views import BACKGROUND, STYLE, fit_size
+
+
+class GGUIRenderer:
+    name = "ggui"
+
+    def __init__(self, width: int, height: int):
+        self.w, self.h = width, height
+        self.window = ti.ui.Window("tmps render", (width, height), show_window=False, vsync=False)
+        self.canvas = self.window.get_canvas()
+        self.scene = self.window.get_scene()
+        self.camera = ti.ui.Camera()
+        self.capacity = 0
+        self._tree = None
+
+    def _ensure(self, n: int):
+        if n <= self.capacity:
+            return
+        if self._tree is not None:
+            self._tree.destroy()
+        self.capacity = max(n, 2 * self.capacity, 1024)
+        fb = ti.FieldsBuilder()
+        self.pos = ti.Vector.field(3, ti.f32)
+        self.col = ti.Vector.field(3, ti.f32)
+        fb.dense(ti.i, self.capacity).place(self.pos, self.col)
+        self._tree = fb.finalize()
+
+    def draw(self, view, x: np.ndarray, kind: np.ndarray) -> np.ndarray:
+        u0, u1, v0, v1 = fit_size(view, self.w, self.h)
+        centre = 0.5 * (view.lo + view.hi)
+        cam = self.camera
+        # a distant perspective camera with a narrow field of view: orthographic to 0.1 %
+        # (Taichi 1.7's Orthogonal mode does not reach the rendered scene)
+        span = float(np.linalg.norm(view.hi - view.lo)) + 10 * view.d
+        dist = 500.0 * span
+        centre_uv = 0.5 * (u0 + u1) * view.right + 0.5 * (v0 + v1) * view.up
+        target = centre_uv + (centre @ view.forward) * view.forward
+        eye = target - view.forward * dist
+        cam.position(*eye)
+        cam.lookat(*target)
+        cam.up(*view.up)
+        cam.fov(float(np.degrees(2.0 * np.arctan(0.5 * (v1 - v0) / dist))))
+        cam.z_near(dist - span)
+        cam.z_far(dist + span)
+        order = np.argsort(kind, kind="stable")
+        xs, ks = x[order], kind[order]
+        n = len(xs)
+        self._ensure(max(n, 1))
+        pos = np.zeros((self.capacity, 3), np.float32)
+        col = np.zeros((self.capacity, 3), np.float32)
+        pos[:n] = xs
+        col[:n] = np.array([STYLE[int(k)][0] for k in ks], np.float32).reshape(-1, 3)
+        self.pos.from_numpy(pos)
+        self.col.from_numpy(col)
+        self.canvas.set_background_color(BACKGROUND)
+        sc = self.scene
+        sc.set_camera(cam)
+        sc.ambient_light((0.75, 0.75, 0.75))
+        sc.point_light(pos=tuple(eye + view.up * dist), color=(0.5, 0.5, 0.5))
+        start = 0
+        for k in np.unique(ks):
+            count = int(np.sum(ks == k))
+            sc.particles(self.pos, radius=float(STYLE[int(k)][1] * view.d), per_vertex_color=self.col,
+                         index_offset=start, index_count=count)
+            start += count
+        self.canvas.scene(sc)
+        img = self.window.get_image_buffer_as_numpy()  # (w, h, 4), y up
+        img = np.flip(img.transpose(1, 0, 2), axis=0)[..., :3]
+        return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
+
+    def close(self):
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
+        self.window.destroy()

@@ -1,0 +1,57 @@
+"""Read a run's output folder: run.json, the frames the .pvd lists, their particles."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import meshio
+import numpy as np
+
+from tmps.errors import TmpsError
+
+
+class RenderError(TmpsError):
+    """The folder is not a (complete enough) tmps output folder."""
+
+
+@dataclass
+class Frame:
+    index: int
+    t: float
+    path: Path
+
+    def read(self) -> dict:
+        m = meshio.read(self.path)
+        return {"x": np.asarray(m.points, dtype=np.float64), "kind": np.asarray(m.point_data["kind"]).astype(int),
+                **{k: np.asarray(v) for k, v in m.point_data.items() if k != "kind"}}
+
+
+class RunFolder:
+    def __init__(self, root):
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise RenderError(f"{self.root}: no such folder")
+        meta = self.root / "run.json"
+        if not meta.is_file():
+            raise RenderError(f"{self.root}: not a tmps output folder (no run.json)")
+        self.meta = json.loads(meta.read_text())
+        pvd = self.root / "particles.pvd"
+        if not pvd.is_file():
+            raise RenderError(f"{self.root}: no particle frames yet (no particles.pvd; output.vtu off, "
+                              "or the run has not written its first frame)")
+        self.frames = []
+        for k, (t, name) in enumerate(re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd.read_text())):
+            path = self.root / name
+            if path.is_file():  # the .pvd lists a frame only after its file was renamed into place
+                self.frames.append(Frame(k, float(t), path))
+        if not self.frames:
+            raise RenderError(f"{self.root}: particles.pvd lists no complete frame")
+        self.spacing = float(self.meta["config"]["numerics"]["spacing"])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Box of the scene (all particles of the first frame)."""
+        x = self.frames[0].read()["x"]
+        return x.min(axis=0), x.max(axis=0)

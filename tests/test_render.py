@@ -1,0 +1,159 @@
+"""Offscreen rendering of output folders, on both backends (GGUI through lavapipe, and the splatter)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from render import api
+from render.reader import RenderError, RunFolder
+from render.views import make
+from tmps import cli, runner, scene
+from tmps.io.output import OutputDir
+from tmps.state import Kind, Particles
+
+BACKENDS = ["splat", pytest.param("ggui", marks=pytest.mark.skipif(
+    not api.vulkan_available(), reason="no Vulkan driver (CI installs mesa-vulkan-drivers)"))]
+SIZE = (320, 240)
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("render_run")
+    sc = scene.load("dam_break")
+    cfg = sc.config("ci", [{"run": {"t_end": 0.04}, "output": {"interval": 0.02}}])
+    runner.run(sc, cfg, out, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def gravel_frame(tmp_path_factory):
+    """A written frame of a water layer with a gravel cluster resting in it (no solver needed)."""
+    root = tmp_path_factory.mktemp("gravel_frame")
+    d = 0.01
+    ax = (np.arange(30) + 0.5) * d
+    water = np.stack(np.meshgrid(ax, ax[:10], ax[:4], indexing="ij"), -1).reshape(-1, 3)
+    g = np.stack(np.meshgrid(*[np.arange(3) * d] * 3, indexing="ij"), -1).reshape(-1, 3)
+    gravel = g + np.array([0.08, 0.04, 0.035])
+    water = water[np.linalg.norm(water[:, None] - gravel[None], axis=-1).min(axis=1) > 0.6 * d]
+    x = np.concatenate([water, gravel])
+    kind = np.concatenate([np.full(len(water), Kind.FLUID), np.full(len(gravel), Kind.SOLID)]).astype(np.int32)
+    p = Particles(len(x))
+    p.load(x, kind)
+    out = OutputDir(root)
+    out.write_frame(p, 0.0)
+    p.destroy()
+    (root / "run.json").write_text(json.dumps({"scene": "synthetic", "config": {"numerics": {"spacing": d}}}))
+    return root, gravel.mean(axis=0), np.array([0.255, 0.045, 0.035])  # a water column's centre
+
+
+def _nonblank(img):
+    return np.mean(np.any(np.abs(img.astype(int) - 255) > 30, axis=-1))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_frames_have_the_size_and_are_not_blank(small_run, backend):
+    out = api.render_run(small_run, size=SIZE, backend=backend, log=lambda m: None)
+    assert out["backend"] == backend
+    import imageio.v3 as iio
+
+    for view, paths in out["frames"].items():
+        assert len(paths) == 3  # t = 0, 0.02, 0.04
+        for p in paths:
+            img = iio.imread(p)
+            assert img.shape == (SIZE[1], SIZE[0], 3)
+            # water, walls and the time stamp cover well over 2 % of the picture
+            assert _nonblank(img) > 0.02, f"{view} {p.name} is (nearly) blank"
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_gravel_is_brown_and_water_is_blue(gravel_frame, backend):
+    root, gravel_centre, water_point = gravel_frame
+    run = RunFolder(root)
+    lo, hi = run.bounds()
+    view = make("top", lo, hi, run.spacing)
+    renderer = api.make_renderer(backend, *SIZE)
+    try:
+        data = run.frames[0].read()
+        img = renderer.draw(view, data["x"][view.select(data)], data["kind"][view.select(data)])
+    finally:
+        renderer.close()
+    from render.views import fit_size
+
+    u0, u1, v0, v1 = fit_size(view, *SIZE)
+
+    def pixel(pt):
+        col = int((pt @ view.right - u0) / (u1 - u0) * SIZE[0])
+        row = int((v1 - pt @ view.up) / (v1 - v0) * SIZE[1])
+        return img[row, col].astype(int)
+
+    r, g, b = pixel(gravel_centre)
+    assert r > g > b and r - b > 50, f"gravel pixel {r, g, b} is not brown"  # brown: red > green > blue
+    r, g, b = pixel(water_point)
+    assert b > r + 60 and b > g, f"water pixel {r, g, b} is not blue"
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_same_input_renders_the_same_image(small_run, backend):
+    run = RunFolder(small_run)
+    lo, hi = run.bounds()
+    view = make("side", lo, hi, run.spacing)
+    data = run.frames[-1].read()
+    keep = view.select(data)
+    images = []
+    for _ in range(2):
+        renderer = api.make_renderer(backend, *SIZE)
+        try:
+            images.append(renderer.draw(view, data["x"][keep], data["kind"][keep]))
+        finally:
+            renderer.close()
+    # the splatter's integer atomics are order-independent: bit-identical; a rasteriser may not
+    # promise that, so GGUI is held to a mean difference below one grey level
+    if backend == "splat":
+        np.testing.assert_array_equal(images[0], images[1])
+    else:
+        assert np.abs(images[0].astype(int) - images[1].astype(int)).mean() < 1.0
+
+
+def test_mp4_has_one_frame_per_image(small_run):
+    import imageio.v2 as iio2
+
+    out = api.render_run(small_run, views=("top",), size=SIZE, mp4=True, backend="splat")
+    reader = iio2.get_reader(out["mp4"]["top"])
+    try:
+        assert reader.count_frames() == 3
+    finally:
+        reader.close()
+
+
+def test_missing_and_half_written_folders(tmp_path, small_run):
+    with pytest.raises(RenderError, match="no such folder"):
+        RunFolder(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(RenderError, match="no run.json"):
+        RunFolder(tmp_path / "empty")
+    half = tmp_path / "half"
+    half.mkdir()
+    (half / "run.json").write_text((small_run / "run.json").read_text())
+    with pytest.raises(RenderError, match="no particle frames yet"):
+        RunFolder(half)
+
+
+def test_a_running_folder_renders_its_complete_frames(tmp_path, small_run):
+    import shutil
+
+    live = tmp_path / "live"
+    shutil.copytree(small_run, live)
+    # as if the run were writing frame 2: its temporary file exists, the final one does not yet
+    final = live / "particles" / "000002.vtu"
+    final.rename(live / "particles" / ".000002.vtu.abc.tmp")
+    run = RunFolder(live)
+    assert [f.index for f in run.frames] == [0, 1]
+    out = api.render_run(live, views=("section",), size=SIZE, backend="splat")
+    assert [p.name for p in out["frames"]["section"]] == ["000000.png", "000001.png"]
+
+
+def test_cli_render_bad_size_is_one_line(capsys, small_run):
+    assert cli.main(["render", str(small_run), "--size", "321x240"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--size" in err[0] and "even" in err[0]
