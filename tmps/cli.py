@@ -93,7 +93,6 @@ def cmd_scenes(args) -> int:
 def cmd_render(args) -> int:
     from . import backend
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # render/ beside tmps/ in a checkout
     from render.api import parse_size, render_run
 
     size = parse_size(args.size)
