@@ -84,9 +84,15 @@ def _dest_dense(n: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.t
 
 
 @ti.kernel
-def _pairs_dense(fill: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), start: ti.template(),
-                 r2: float, lo: f64x3, inv_h: float, dims: ivec3,
-                 nb_count: ti.template(), nb_start: ti.template(), nb_j: ti.template()):
+def _pairs(fill: ti.template(), sorted_cells: ti.template(), n: ti.i32, dyn: ti.template(),
+           info: ti.template(), cells: ti.template(), r2: float, lo: f64x3, inv_h: float, dims: ivec3,
+           nb_count: ti.template(), nb_start: ti.template(), nb_j: ti.template()):
+    """Count (``fill`` False) or write (True) each row's neighbours within sqrt(r2).
+
+    ``sorted_cells``: ``cells`` is the dense grid's ``start`` array (a cell's
+    particles are slots start[c] .. start[c+1]-1); else the sparse grid's
+    per-cell dynamic lists.
+    """
     for i in range(n):
         xi = dyn[i].x
         ci = cell_of(xi, lo, inv_h, dims)
@@ -97,8 +103,16 @@ def _pairs_dense(fill: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.te
         for ox, oy, oz in ti.ndrange((-1, 2), (-1, 2), (-1, 2)):  # a serial loop: small code, fast compile
             c = ci + ti.Vector([ox, oy, oz])
             if info[i].kind != DUMMY and (c >= 0).all() and (c < dims).all():
-                lc = linear(c, dims)
-                for j in range(start[lc], start[lc + 1]):
+                first, last = 0, 0
+                if ti.static(sorted_cells):
+                    lc = linear(c, dims)
+                    first, last = cells[lc], cells[lc + 1]
+                else:
+                    last = ti.length(cells.parent(), c)
+                for k in range(first, last):
+                    j = k
+                    if ti.static(not sorted_cells):
+                        j = cells[c[0], c[1], c[2], k]
                     if j != i and (dyn[j].x - xi).norm_sqr() < r2:
                         if ti.static(fill):
                             nb_j[base + m] = j
@@ -134,8 +148,8 @@ class DenseGrid:
 
     def pairs(self, fill: bool, p, r_list: float, nl) -> None:
         lo, inv_h, dims = self.spec.args()
-        _pairs_dense(fill, p.n, p.dyn, p.info, self.start, r_list * r_list, lo, inv_h, dims,
-                     nl.count, nl.start, nl.j)
+        _pairs(fill, True, p.n, p.dyn, p.info, self.start, r_list * r_list, lo, inv_h, dims,
+               nl.count, nl.start, nl.j)
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -152,30 +166,6 @@ def _bin_sparse(n: ti.i32, dyn: ti.template(), lists: ti.template(), lo: f64x3, 
     for i in range(n):
         c = cell_of(dyn[i].x, lo, inv_h, dims)
         ti.append(lists.parent(), c, i)
-
-
-@ti.kernel
-def _pairs_sparse(fill: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), lists: ti.template(),
-                  r2: float, lo: f64x3, inv_h: float, dims: ivec3,
-                  nb_count: ti.template(), nb_start: ti.template(), nb_j: ti.template()):
-    for i in range(n):
-        xi = dyn[i].x
-        ci = cell_of(xi, lo, inv_h, dims)
-        m = 0
-        base = 0
-        if ti.static(fill):
-            base = nb_start[i]
-        for ox, oy, oz in ti.ndrange((-1, 2), (-1, 2), (-1, 2)):
-            c = ci + ti.Vector([ox, oy, oz])
-            if info[i].kind != DUMMY and (c >= 0).all() and (c < dims).all():
-                for k in range(ti.length(lists.parent(), c)):
-                    j = lists[c[0], c[1], c[2], k]
-                    if j != i and (dyn[j].x - xi).norm_sqr() < r2:
-                        if ti.static(fill):
-                            nb_j[base + m] = j
-                        m += 1
-        if ti.static(not fill):
-            nb_count[i] = m
 
 
 class SparseGrid:
@@ -199,8 +189,8 @@ class SparseGrid:
 
     def pairs(self, fill: bool, p, r_list: float, nl) -> None:
         lo, inv_h, dims = self.spec.args()
-        _pairs_sparse(fill, p.n, p.dyn, p.info, self.lists, r_list * r_list, lo, inv_h, dims,
-                      nl.count, nl.start, nl.j)
+        _pairs(fill, False, p.n, p.dyn, p.info, self.lists, r_list * r_list, lo, inv_h, dims,
+               nl.count, nl.start, nl.j)
 
     def destroy(self) -> None:
         self._tree.destroy()
