@@ -14,7 +14,6 @@ Every section is appended to the Markdown file with the command, machine
 and date.
 """
 
-from __future__ import annotations
 
 import datetime as _dt
 import json
@@ -27,6 +26,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from .errors import TmpsError
 
 
 def machine() -> str:
@@ -191,8 +192,9 @@ def bench_ppe(args) -> None:
             with tempfile.TemporaryDirectory() as tmp:
                 try:
                     info = runner.run(sc, cfg, tmp, progress=False)
-                except Exception as err:  # a variant that blows up is a result too
-                    row += [f"failed: {str(err)[:60]}", "", ""] if sc is db else [f"failed: {str(err)[:60]}"] + [""] * 4
+                except TmpsError as err:  # a variant that blows up is a result too
+                    why = "failed: " + str(err).splitlines()[0][:70].replace("|", "/")
+                    row += [why, "", ""] if sc is db else [why] + [""] * 5
                     continue
                 from .io.output import read_series
 
@@ -212,6 +214,82 @@ def bench_ppe(args) -> None:
            " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
+def triad_bandwidth(n: int = 1 << 24, repeats: int = 10) -> float:
+    """GB/s of a Taichi triad a = b + s c on float64 (2 reads + 1 write per element)."""
+    import taichi as ti
+
+    fb = ti.FieldsBuilder()
+    a, b, c = ti.field(ti.f64), ti.field(ti.f64), ti.field(ti.f64)
+    fb.dense(ti.i, n).place(a, b, c)
+    tree = fb.finalize()
+
+    @ti.kernel
+    def fill(b: ti.template(), c: ti.template()):
+        for i in b:
+            b[i] = 1.0
+            c[i] = 2.0
+
+    @ti.kernel
+    def triad(a: ti.template(), b: ti.template(), c: ti.template(), s: ti.f64):
+        for i in a:
+            a[i] = b[i] + s * c[i]
+
+    fill(b, c)
+    triad(a, b, c, 0.5)
+    ti.sync()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        triad(a, b, c, 0.5)
+    ti.sync()
+    dt = (time.perf_counter() - t0) / repeats
+    tree.destroy()
+    return 3 * 8 * n / dt / 1e9
+
+
+def cg_bytes_per_iteration(n: int, nnz: int, fp: int = 8) -> int:
+    """Memory traffic of one fused Jacobi-PCG iteration (each array touched once, the gathered
+    q[mcol] counted once per entry): matvec reads val, col, q[col] per entry and diag, q, writes
+    Aq per row; the update reads q, Aq, r, diag, p and writes p, r, z; the direction reads z, q
+    and writes q."""
+    return nnz * (fp + 4 + fp) + n * fp * (3 + 8 + 3)
+
+
+def bench_speed(args) -> None:
+    """Per-stage time per step and the CG's effective bandwidth against the triad's."""
+    from . import backend, scene
+    from .simulation import Simulation
+
+    backend.init(args.arch, "f64")
+    n_triad = 1 << (22 if args.quick else 24)
+    bw = triad_bandwidth(n_triad)
+    lines = [f"Taichi triad (float64, 3 x {n_triad * 8 >> 20} MiB): **{bw:.1f} GB/s**.", "",
+             "Per-stage wall time per step (ms, mean over the timed steps, after 10 warm-up steps), and the "
+             "CG's effective bandwidth: bytes of one fused iteration (see `cg_bytes_per_iteration`) x "
+             "iterations / CG time.", "",
+             "| case | particles | rows in PPE nnz | neighbours | explicit | assemble | cg | correct | guards | step "
+             "| CG it | CG GB/s | share of triad |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    cases = [("dam break ci (a/d = 12)", "dam_break", "ci", []),
+             ("dam break peer (d = 1 cm)", "dam_break", "peer", [])]
+    for label, name, preset, over in cases:
+        sc = scene.load(name)
+        cfg = sc.config(preset, over)
+        with Simulation(cfg, sc.build(cfg)) as sim:
+            for _ in range(10):
+                sim.advance()
+            timers, its = {}, 0
+            steps = 3 if args.quick else 10
+            for _ in range(steps):
+                its += sim.advance(timers)["cg_iterations"]
+            n, nnz = sim.particles.n, sim.solver.nnz
+        ms = {k: 1e3 * v / steps for k, v in timers.items()}
+        gbs = cg_bytes_per_iteration(n, nnz) * its / timers["cg"] / 1e9
+        total = sum(ms.values())
+        lines.append(f"| {label} | {n} | {nnz} | {ms['neighbours']:.1f} | {ms['explicit']:.1f} | "
+                     f"{ms['assemble']:.1f} | {ms['cg']:.1f} | {ms['correct']:.1f} | {ms['guards']:.1f} | "
+                     f"{total:.1f} | {its / steps:.1f} | {gbs:.1f} | {100 * gbs / bw:.0f} % |")
+    append(args.file, "Speed: per-stage time and CG bandwidth", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
 def main(args) -> int:
     what = args.what
     if what in ("precision", "all"):
@@ -222,4 +300,6 @@ def main(args) -> int:
         bench_grid(args)
     if what in ("ppe", "all"):
         bench_ppe(args)
+    if what in ("speed", "all"):
+        bench_speed(args)
     return 0

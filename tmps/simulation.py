@@ -96,10 +96,10 @@ class Simulation:
             dt = min(dt, num.courant * d.d / vmax)
         return dt
 
-    def advance(self) -> dict:
+    def advance(self, timers: dict | None = None) -> dict:
         from .step import advance
 
-        return advance(self)
+        return advance(self, timers)
 
     def destroy(self) -> None:
         for obj in (self.solver, self.neighbors, self.grid, self.particles):

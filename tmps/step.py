@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import taichi as ti
 
@@ -11,15 +13,38 @@ from .mps import operators as ops
 f64x3 = ti.types.vector(3, ti.f64)
 
 
-def advance(sim) -> dict:
-    """Advance ``sim`` by ``sim.dt``; returns the step's diagnostics."""
+def _marker(timers: dict | None):
+    """``mark(name)`` adds the time since the previous mark to ``timers[name]`` (synchronising
+    the device first); a no-op without ``timers``, so the hot path pays nothing."""
+    if timers is None:
+        return lambda name: None
+    last = [time.perf_counter()]
+
+    def mark(name):
+        ti.sync()
+        now = time.perf_counter()
+        timers[name] = timers.get(name, 0.0) + now - last[0]
+        last[0] = now
+
+    ti.sync()
+    last[0] = time.perf_counter()
+    return mark
+
+
+def advance(sim, timers: dict | None = None) -> dict:
+    """Advance ``sim`` by ``sim.dt``; returns the step's diagnostics.
+
+    With ``timers`` (a dict), each stage's wall time is added to it by name.
+    """
     p, nl, d, num = sim.particles, sim.neighbors, sim.derived, sim.cfg.numerics
     rho, nu, dt = sim.cfg.fluid.density, sim.cfg.fluid.viscosity, sim.dt
     g = f64x3(*d.gravity)
+    mark = _marker(timers)
 
     mixed = num.source == "mixed"
     sim.grid.bin(p)                                                  # sort by cell (dense) / bin (sparse)
     nl.build(sim.grid, p, d.r_list)                                  # CSR rows within max(re) + skin
+    mark("neighbours")
     if mixed:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n^k and surface (mixed source)
@@ -31,14 +56,18 @@ def advance(sim) -> dict:
     if not mixed:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n* and surface (density source)
+    mark("explicit")
     sim.solver.assemble(p, nl, d, rho, dt, num)                      # PPE rows + source term
+    mark("assemble")
     it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter,
                                num.clamp_negative_pressure)          # Jacobi-PCG, warm start
+    mark("cg")
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
                           ops.GRADIENT_FORMS[num.gradient], p.phat, p.acc)  # grad p at x*
     ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho)                  # u += -dt/rho grad p; x += dt u'
     ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.j, d.d,
                      num.collision_restitution)                      # no fluid particle behind a wall face
+    mark("correct")
     sim.t += dt
     sim.step += 1
     vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
@@ -47,6 +76,7 @@ def advance(sim) -> dict:
     sim.last = info
     _guard(sim, info, int(bad), int(out))                            # NaN, escape, CG, Courant
     sim.dt = sim.next_dt(float(vmax))                                # CFL / viscous / force limits
+    mark("guards")
     return info
 
 
