@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
+from .buffers import PointBuffers
 from .views import BACKGROUND, STYLE, fit_size
 
 
@@ -22,20 +23,7 @@ class GGUIRenderer:
         self.canvas = self.window.get_canvas()
         self.scene = self.window.get_scene()
         self.camera = ti.ui.Camera()
-        self.capacity = 0
-        self._tree = None
-
-    def _ensure(self, n: int):
-        if n <= self.capacity:
-            return
-        if self._tree is not None:
-            self._tree.destroy()
-        self.capacity = max(n, 2 * self.capacity, 1024)
-        fb = ti.FieldsBuilder()
-        self.pos = ti.Vector.field(3, ti.f32)
-        self.col = ti.Vector.field(3, ti.f32)
-        fb.dense(ti.i, self.capacity).place(self.pos, self.col)
-        self._tree = fb.finalize()
+        self.buf = PointBuffers(pos=3, col=3)
 
     def draw(self, view, x: np.ndarray, kind: np.ndarray) -> np.ndarray:
         u0, u1, v0, v1 = fit_size(view, self.w, self.h)
@@ -57,13 +45,14 @@ class GGUIRenderer:
         order = np.argsort(kind, kind="stable")
         xs, ks = x[order], kind[order]
         n = len(xs)
-        self._ensure(max(n, 1))
-        pos = np.zeros((self.capacity, 3), np.float32)
-        col = np.zeros((self.capacity, 3), np.float32)
+        buf = self.buf
+        buf.ensure(max(n, 1))
+        pos = np.zeros((buf.capacity, 3), np.float32)
+        col = np.zeros((buf.capacity, 3), np.float32)
         pos[:n] = xs
         col[:n] = np.array([STYLE[int(k)][0] for k in ks], np.float32).reshape(-1, 3)
-        self.pos.from_numpy(pos)
-        self.col.from_numpy(col)
+        buf.pos.from_numpy(pos)
+        buf.col.from_numpy(col)
         self.canvas.set_background_color(BACKGROUND)
         sc = self.scene
         sc.set_camera(cam)
@@ -72,7 +61,7 @@ class GGUIRenderer:
         start = 0
         for k in np.unique(ks):
             count = int(np.sum(ks == k))
-            sc.particles(self.pos, radius=float(STYLE[int(k)][1] * view.d), per_vertex_color=self.col,
+            sc.particles(buf.pos, radius=float(STYLE[int(k)][1] * view.d), per_vertex_color=buf.col,
                          index_offset=start, index_count=count)
             start += count
         self.canvas.scene(sc)
@@ -81,7 +70,5 @@ class GGUIRenderer:
         return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
 
     def close(self):
-        if self._tree is not None:
-            self._tree.destroy()
-            self._tree = None
+        self.buf.destroy()
         self.window.destroy()

@@ -11,6 +11,7 @@ same image every time, on any number of threads.
 import numpy as np
 import taichi as ti
 
+from .buffers import PointBuffers
 from .views import BACKGROUND, STYLE, fit_size
 
 DEPTH_LEVELS = 1 << 30
@@ -56,27 +57,12 @@ class Splatter:
 
     def __init__(self, width: int, height: int):
         self.w, self.h = width, height
-        self.capacity = 0
-        self._tree = None
+        self.buf = PointBuffers(px=4, colour=3)
         fb = ti.FieldsBuilder()
         self.key = ti.field(ti.i64)
         self.image = ti.Vector.field(3, ti.f32)
         fb.dense(ti.ij, (width, height)).place(self.key, self.image)
         self._img_tree = fb.finalize()
-
-    def _ensure(self, n: int):
-        if n <= self.capacity:
-            return
-        if self._tree is not None:
-            self._tree.destroy()
-        self.capacity = max(n, 2 * self.capacity, 1024)
-        if self.capacity >= 1 << INDEX_BITS:
-            raise ValueError(f"{n} particles: the splatter handles fewer than {1 << INDEX_BITS}")
-        fb = ti.FieldsBuilder()
-        self.px = ti.Vector.field(4, ti.f32)
-        self.colour = ti.Vector.field(3, ti.f32)
-        fb.dense(ti.i, self.capacity).place(self.px, self.colour)
-        self._tree = fb.finalize()
 
     def draw(self, view, x: np.ndarray, kind: np.ndarray) -> np.ndarray:
         """An (h, w, 3) uint8 image of particles ``x`` (metres) of ``kind`` in ``view``."""
@@ -89,24 +75,25 @@ class Splatter:
         rgb = np.array([STYLE[int(k)][0] for k in kind], dtype=np.float32).reshape(-1, 3)
         rad = np.array([STYLE[int(k)][1] for k in kind], dtype=np.float32) * view.d * scale
         n = len(x)
-        self._ensure(max(n, 1))
-        px = np.zeros((self.capacity, 4), np.float32)
+        buf = self.buf
+        buf.ensure(max(n, 1), limit=1 << INDEX_BITS)
+        px = np.zeros((buf.capacity, 4), np.float32)
         px[:n, 0] = (u - u0) * scale
         px[:n, 1] = (v1 - v) * scale
         px[:n, 2] = np.maximum(rad, 0.75)
         px[:n, 3] = np.floor(dn * DEPTH_LEVELS)
-        col = np.zeros((self.capacity, 3), np.float32)
+        col = np.zeros((buf.capacity, 3), np.float32)
         col[:n] = rgb
-        self.px.from_numpy(px)
-        self.colour.from_numpy(col)
+        buf.px.from_numpy(px)
+        buf.colour.from_numpy(col)
         _clear(self.key)
-        _splat(n, self.px, self.key, self.w, self.h)
-        _resolve(self.key, self.colour, self.image, ti.Vector(BACKGROUND, ti.f32))
+        _splat(n, buf.px, self.key, self.w, self.h)
+        _resolve(self.key, buf.colour, self.image, ti.Vector(BACKGROUND, ti.f32))
         img = self.image.to_numpy()  # (w, h, 3)
         return (np.clip(img.transpose(1, 0, 2), 0, 1) * 255 + 0.5).astype(np.uint8)
 
     def close(self):
-        for t in (self._tree, self._img_tree):
-            if t is not None:
-                t.destroy()
-        self._tree = self._img_tree = None
+        self.buf.destroy()
+        if self._img_tree is not None:
+            self._img_tree.destroy()
+            self._img_tree = None
