@@ -18,7 +18,6 @@ def settled():
     p_sum = x_sum = None
     count = 0
     with Simulation(cfg, layout) as sim:
-        n = sim.particles.n
         t_end = cfg.run.t_end
         while sim.t < t_end - 1e-9:
             sim.advance()
@@ -80,7 +79,7 @@ def test_no_particle_through_a_wall(settled):
 
 def test_kinetic_energy_does_not_grow(settled):
     s = settled
-    ke, t = s["ke"], s["t"]
+    ke = s["ke"]
     third = len(ke) // 3
     mid, last = ke[third:2 * third].mean(), ke[2 * third:].mean()
     # the initial cubic lattice relaxes into a disordered packing in the first ~0.4 s and the

@@ -16,7 +16,6 @@ import platform
 import signal
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 

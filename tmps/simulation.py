@@ -9,7 +9,6 @@ stage list in :mod:`tmps.step`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
