@@ -130,3 +130,27 @@ def summarize(series, cfg, layout) -> dict:
             "reference_points_covered": covered, "reference_points": len(Tm),
             "max_outside": int(series["outside"].max()), "T_end": float(T.max()),
             "headline": f"front RMS error {100 * err_mm:.1f}% vs Martin & Moyce ({covered}/{len(Tm)} points)"}
+
+
+def report(run_dir, series, meta) -> list[str]:
+    """Front position Z(T) against Martin & Moyce (1952) and Koshizuka & Oka (1996): front.png."""
+    from tmps.report import figure, save_figure
+
+    Tm, Zm = martin_moyce_front()
+    Tk, Zk = koshizuka_oka_front()
+    fig = figure(figsize=(6.4, 4.2))
+    ax = fig.add_subplot()
+    a_over_d = meta["config"]["scene"]["column_width"] / meta["config"]["numerics"]["spacing"]
+    ax.plot(series["T"], series["Z"], "-", color="tab:blue", label=f"tmps, a/d = {a_over_d:.3g}")
+    ax.plot(Tm, Zm, "o", color="black", mfc="none", label="Martin & Moyce 1952, Table 2")
+    ax.plot(Tk, Zk, "s--", color="tab:gray", ms=4, label="Koshizuka & Oka 1996 (MPS)")
+    ax.set_xlabel("T = t sqrt(2g/a)")
+    ax.set_ylabel("Z = z/a (surge front)")
+    ax.set_xlim(0, max(series["T"].max(), Tm.max()) * 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left")
+    fig.tight_layout()
+    save_figure(fig, run_dir / "front.png")
+    err = meta.get("summary", {}).get("front_rms_error_martin_moyce")
+    line = f"RMS relative front error vs Martin & Moyce: {100 * err:.1f} %" if err is not None else ""
+    return ["## Surge front", "", "![front position](front.png)", "", line, ""]

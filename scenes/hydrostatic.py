@@ -100,3 +100,23 @@ def summarize(series, cfg, layout) -> dict:
     out["headline"] = (f"bottom pressure {100 * out['bottom_pressure_rel_error']:+.2f}%, "
                        f"deep pressure {100 * out['deep_pressure_rel_error']:+.2f}% vs rho g h")
     return out
+
+
+def report(run_dir, series, meta) -> list[str]:
+    """Bottom pressure against rho g h and the kinetic energy over time: rest.png."""
+    from tmps.report import figure, save_figure
+
+    fig = figure(figsize=(6.4, 5.0))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    ax1.plot(series["t"], series["p_bottom"], label="bottom wall layer, mean")
+    ax1.plot(series["t"], series["p_bottom_ref"], "--", color="black", label="rho g h")
+    ax1.set_ylabel("pressure (Pa)")
+    ax1.legend(loc="lower right")
+    ax1.grid(alpha=0.3)
+    ax2.semilogy(series["t"], np.maximum(series["kinetic_energy"], 1e-12))
+    ax2.set_ylabel("kinetic energy (J)")
+    ax2.set_xlabel("t (s)")
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, run_dir / "rest.png")
+    return ["## Water at rest", "", "![bottom pressure and kinetic energy](rest.png)", ""]

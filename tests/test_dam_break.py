@@ -59,3 +59,17 @@ def test_output_folder_is_complete(ci_run):
     assert np.all(np.diff(series["t"]) > 0)
     # no temporary files left behind by the atomic writer
     assert not list(out.rglob("*.tmp"))
+
+
+def test_report_from_the_output_files(ci_run):
+    import imageio.v3 as iio
+
+    from tmps.report import make_report
+
+    out, info, cfg = ci_run
+    path = make_report(out)
+    text = path.read_text()
+    assert "front error vs Martin & Moyce" in text and "front.png" in text
+    img = iio.imread(out / "front.png")
+    # a plot was drawn: well over 1 % of its pixels are not white
+    assert img.shape[0] > 200 and np.mean(img[..., :3].min(axis=-1) < 200) > 0.01

@@ -59,6 +59,9 @@ def cmd_run(args) -> int:
     except runner.Interrupted as err:
         print(f"tmps: {err}", file=sys.stderr)
         return 130
+    from .report import make_report
+
+    make_report(out)
     summary = info.get("summary", {})
     headline = summary.get("headline", "")
     print(f"{sc.name} {args.preset}: {info['t']:.4g} s simulated in {info['steps']} steps, "
@@ -106,6 +109,14 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from .report import make_report
+
+    path = make_report(args.run_dir)
+    print(f"report: {path}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
 
@@ -150,6 +161,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", default="auto", choices=("auto", "ggui", "splat"),
                    help="GGUI (Vulkan) or the Taichi point splatter; auto falls back when no Vulkan driver exists")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("report", help="a run's plots and report.md, from its output files alone")
+    p.add_argument("run_dir", help="output folder of a run")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
     p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "all"), help="which benchmark")

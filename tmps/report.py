@@ -1,0 +1,65 @@
+"""``tmps report RUN_DIR``: a run's plots and report.md, made from its output files alone.
+
+The scene file may define ``report(run_dir, series, meta) -> list[str]``:
+it draws its figures into ``run_dir`` (through :func:`save_figure`) and
+returns Markdown lines for report.md; the header (scene, preset, config
+summary, wall time) is common to every scene.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .errors import TmpsError
+from .io.atomic import atomic_path, write_text
+from .io.output import read_series
+
+
+def save_figure(fig, path) -> None:
+    """Save a matplotlib figure atomically (PNG)."""
+    with atomic_path(path, keep_extension=True) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+
+
+def figure(**kw):
+    """A matplotlib figure on the Agg canvas (offscreen, no pyplot state)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(**kw)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def make_report(run_dir) -> Path:
+    from . import scene as scene_mod
+
+    root = Path(run_dir)
+    meta_path = root / "run.json"
+    if not meta_path.is_file():
+        raise TmpsError(f"{root}: not a tmps output folder (no run.json)")
+    meta = json.loads(meta_path.read_text())
+    series_path = root / "series.csv"
+    if not series_path.is_file():
+        raise TmpsError(f"{root}: no series.csv yet")
+    series = read_series(series_path)
+    sc = scene_mod.load(meta["scene_file"])
+    lines = [f"# {meta['scene']}: report", "",
+             f"- status: {meta.get('status')}, t = {meta.get('t', 0):.4g} s in {meta.get('steps', 0)} steps, "
+             f"{meta.get('wall_s', 0):.1f} s wall, {meta['particles']['total']} particles "
+             f"({meta['particles']['fluid']} fluid), arch {meta['arch']}, {meta['precision']}",
+             f"- spacing d = {meta['config']['numerics']['spacing']:.5g} m, PPE source "
+             f"{meta['config']['numerics']['source']}, mean CG {meta.get('cg_iterations_mean', 0):.1f} it", ""]
+    summary = meta.get("summary", {})
+    if summary:
+        lines += ["| result | value |", "|---|---|"]
+        lines += [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
+                  for k, v in summary.items() if k != "headline"]
+        lines.append("")
+    extra = getattr(sc.module, "report", None)
+    if extra is not None:
+        lines += extra(root, series, meta)
+    path = root / "report.md"
+    write_text(path, "\n".join(lines) + "\n")
+    return path
