@@ -52,6 +52,9 @@ class RunFolder:
         self.spacing = float(self.meta["config"]["numerics"]["spacing"])
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Box of the scene (all particles of the first frame)."""
+        """Box the views frame: the scene's camera box if it gave one, else all particles of frame 0."""
+        box = self.meta.get("render", {}).get("box")
+        if box is not None:
+            return np.asarray(box[0], float), np.asarray(box[1], float)
         x = self.frames[0].read()["x"]
         return x.min(axis=0), x.max(axis=0)

@@ -87,6 +87,13 @@ def build(cfg) -> Layout:
                   extra={"a": s.column_width, "tank": (s.tank_length, w, s.tank_height)})
 
 
+def camera(cfg) -> dict:
+    """Frame the renderer on the tank's inside and its walls, not the empty domain margin above."""
+    s, d = cfg.scene, cfg.numerics.spacing
+    w = _tank_width(cfg)
+    return {"box": [(-d, -d, -d), (s.tank_length + d, w + d, s.tank_height)]}
+
+
 def front(x: np.ndarray, d: float) -> float:
     """Surge front: the farthest fluid particle in the lowest 1.5 spacings, plus d/2."""
     low = x[:, 2] < 1.5 * d

@@ -157,3 +157,16 @@ def test_cli_render_bad_size_is_one_line(capsys, small_run):
     assert cli.main(["render", str(small_run), "--size", "321x240"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--size" in err[0] and "even" in err[0]
+
+
+def test_scene_camera_box_frames_the_views(small_run):
+    # the dam-break scene's camera() box is written to run.json and used by every view
+    run = RunFolder(small_run)
+    box = run.meta["render"]["box"]
+    lo, hi = run.bounds()
+    np.testing.assert_allclose(lo, box[0])
+    np.testing.assert_allclose(hi, box[1])
+    view = make("side", lo, hi, run.spacing)
+    u0, u1, v0, v1 = view.extent()
+    # the side view spans the tank's length (plus its margin), not the particles' whole extent
+    assert u1 - u0 == pytest.approx((hi[0] - lo[0]) * 1.08)

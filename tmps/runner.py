@@ -72,6 +72,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         "versions": versions(), "machine": {"platform": platform.platform(), "cpus": os.cpu_count() or 1},
         "config": cfg.to_dict(), "derived": derive(cfg).to_dict(),
         "gravity": list(cfg.physics.gravity), "command": " ".join(sys.argv),
+        "render": _render_hints(scene, cfg),
     }
     wall0 = time.perf_counter()
     sim = Simulation(cfg, layout)
@@ -159,6 +160,20 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         out.write_run_json(info)
         sim.destroy()
     return info
+
+
+def _render_hints(scene, cfg) -> dict:
+    """The scene's camera option for the renderer: ``camera(cfg) -> {"box": [lo, hi]}`` frames
+    every view on that box instead of the whole scene."""
+    camera = getattr(scene.module, "camera", None)
+    if camera is None:
+        return {}
+    hints = dict(camera(cfg))
+    unknown = set(hints) - {"box"}
+    if unknown:
+        raise TmpsError(f"{scene.name}: camera() returned unknown keys {sorted(unknown)} (allowed: box)")
+    lo, hi = (list(map(float, v)) for v in hints["box"])
+    return {"box": [lo, hi]}
 
 
 def _progress(total: float, enabled: bool, start: float = 0.0):

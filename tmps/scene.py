@@ -10,7 +10,9 @@ A scene module defines
 - ``build(cfg) -> Layout``: the initial particles and the domain box;
 - ``measure(sim) -> dict``: one row of ``series.csv`` (must contain ``t``);
 - ``summarize(series, cfg, layout) -> dict``: the results for ``run.json``;
-- optionally ``validate(cfg)``: consistency checks, raising ConfigError.
+- optionally ``validate(cfg)``: consistency checks, raising ConfigError;
+- optionally ``camera(cfg) -> {"box": [lo, hi]}``: the box the renderer frames;
+- optionally ``report(run_dir, series, meta)``: plots and Markdown for report.md.
 """
 
 from __future__ import annotations
