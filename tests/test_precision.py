@@ -21,6 +21,6 @@ def test_f32_run_agrees_with_f64(tmp_path):
     # float32 meets the same accuracy bound as float64 ...
     assert e32 < 0.10
     # ... and the two agree: particle paths diverge (round-off in a chaotic free-surface flow), but
-    # the front statistic over 15 reference points must stay within 2 percentage points (measured 0.2)
+    # the front statistic over 15 reference points must stay within 2 percentage points (measured 0.3: 9.3 % vs 9.6 %)
     assert abs(e32 - e64) < 0.02
     assert f32["summary"]["max_outside"] == 0

@@ -55,3 +55,11 @@ def test_nan_stops_with_a_clear_message():
         sim.particles.dyn.v.from_numpy(v)
         with pytest.raises(StabilityError, match=r"non-finite state at step 2, t = .* particle id \d+"):
             sim.advance()
+
+
+def test_cg_not_converging_stops_the_run():
+    sc = scene.load("dam_break")
+    cfg = sc.config("ci", [{"numerics": {"cg_max_iter": 2}}])  # the first solve needs about 30
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        with pytest.raises(StabilityError, match=r"pressure CG did not converge at step 1.*cg_max_iter = 2"):
+            sim.advance()

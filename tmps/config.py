@@ -24,8 +24,6 @@ def param(default, unit: str = "", lo=None, hi=None, choices=None, doc: str = ""
           lo_open: bool = False, hi_open: bool = False):
     """A config field with its unit, allowed range or choices, and meaning."""
     meta = dict(unit=unit, lo=lo, hi=hi, choices=choices, doc=doc, lo_open=lo_open, hi_open=hi_open)
-    if isinstance(default, (list, dict)):
-        return field(default_factory=lambda: default, metadata=meta)
     return field(default=default, metadata=meta)
 
 

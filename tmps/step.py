@@ -98,9 +98,10 @@ def _guard(sim, info: dict, bad: int, out: int) -> None:
         raise StabilityError(f"non-finite state at {where}: {bad} particles, first {_worst(sim, 'nan')}")
     if out:
         raise StabilityError(f"{out} particles left the domain at {where}, first {_worst(sim, 'out')}")
-    if info["cg_residual"] > num.cg_tol and info["cg_iterations"] >= num.cg_max_iter:
+    if info["cg_residual"] > num.cg_tol:  # the iteration cap, or a breakdown (q.Aq <= 0) before it
         raise StabilityError(f"pressure CG did not converge at {where}: residual {info['cg_residual']:.3g} "
-                             f"after {info['cg_iterations']} iterations (numerics.cg_max_iter)")
+                             f"> numerics.cg_tol {num.cg_tol:g} after {info['cg_iterations']} iterations "
+                             f"(cap numerics.cg_max_iter = {num.cg_max_iter})")
     if info["courant"] > 1.0:
         raise StabilityError(f"Courant number {info['courant']:.3g} > 1 at {where} (max speed "
                              f"{info['vmax']:.3g} m/s, dt {info['dt']:.3g} s)")
