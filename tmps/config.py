@@ -77,6 +77,21 @@ class Numerics:
 
 
 @dataclass(frozen=True)
+class Solid:
+    """Gravel: rigid clusters of solid particles (the paper's section 2(1)-(2))."""
+
+    density_ratio: float = param(2.65, "", 0.1, 20.0, doc="rho_s / rho_l of the solid particles")
+    repulsion: float = param(0.6, "", 0.0, 20.0,
+                             doc="alpha_res of the wall repulsion, eqs. 11-12 (calibrated: tmps calibrate "
+                                 "restitution; the paper's 2.4 is for its own contact reading)")
+    contact_distance: float = param(1.0, "d", 0.5, 2.0,
+                                    doc="a solid and a wall particle (or two gravels' particles) touch "
+                                        "when closer than this")
+    gravel_restitution: float = param(0.5, "", 0.0, 1.0,
+                                      doc="restitution of gravel-gravel contacts (the paper's wall e)")
+
+
+@dataclass(frozen=True)
 class Output:
     interval: float = param(0.05, "s", 0.0, 1e4, lo_open=True, doc="simulated time between particle files")
     series_interval: float = param(0.005, "s", 0.0, 1e4, lo_open=True,
@@ -97,8 +112,8 @@ class Checkpoint:
     keep: int = param(2, "", 1, 1000, doc="how many of the newest checkpoints are kept")
 
 
-SECTIONS = {"fluid": Fluid, "physics": Physics, "numerics": Numerics, "output": Output, "run": Run,
-            "checkpoint": Checkpoint}
+SECTIONS = {"fluid": Fluid, "physics": Physics, "numerics": Numerics, "solid": Solid, "output": Output,
+            "run": Run, "checkpoint": Checkpoint}
 
 
 @dataclass(frozen=True)
@@ -106,6 +121,7 @@ class Config:
     fluid: Fluid
     physics: Physics
     numerics: Numerics
+    solid: Solid
     output: Output
     run: Run
     checkpoint: Checkpoint

@@ -52,3 +52,16 @@ def assemble(*parts):
 def fluid_block(lo, hi, d: float):
     x = lattice(lo, hi, d)
     return x, np.full(len(x), Kind.FLUID, np.int32), np.zeros_like(x)
+
+
+def carve(x, kind, normal, solid_points, radius: float):
+    """Remove the fluid particles closer than ``radius`` to any of ``solid_points`` (gravel placement)."""
+    solid_points = np.asarray(solid_points, float).reshape(-1, 3)
+    drop = np.zeros(len(x), bool)
+    fluid = np.nonzero(kind == Kind.FLUID)[0]
+    for start in range(0, len(solid_points), 64):
+        s = solid_points[start:start + 64]
+        dist2 = ((x[fluid, None, :] - s[None, :, :]) ** 2).sum(-1)
+        drop[fluid[(dist2 < radius * radius).any(axis=1)]] = True
+    keep = ~drop
+    return x[keep], kind[keep], normal[keep]

@@ -104,7 +104,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
             if not resume:
                 out.add_row(scene.measure(sim))
                 if out_cfg.vtu:
-                    out.write_frame(sim.particles, sim.t)
+                    out.write_frame(sim.particles, sim.t, sim.bodies)
                 out.flush_series()
                 save()                                    # a failure before the first interval can resume too
             out.write_run_json(info)
@@ -123,7 +123,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
                     book["next_series"] += out_cfg.series_interval
                 if sim.t >= book["next_frame"] - eps:
                     if out_cfg.vtu:
-                        out.write_frame(sim.particles, sim.t)
+                        out.write_frame(sim.particles, sim.t, sim.bodies)
                     out.flush_series()
                     book["next_frame"] += out_cfg.interval
                 if sim.t >= book["next_ckpt"] - eps or time.perf_counter() - last_ckpt_wall > ck_cfg.wall_interval:
@@ -156,6 +156,9 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
                     cg_iterations_mean=cg_total / max(1, done),
                     particle_steps_per_s=sim.particles.n * done / max(wall, 1e-9))
         if status == "finished":
+            finish = getattr(scene.module, "finish", None)
+            if finish is not None:
+                finish(sim, layout)
             info["summary"] = scene.summarize(read_series(out.root / "series.csv"), cfg, layout)
         out.write_run_json(info)
         sim.destroy()

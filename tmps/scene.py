@@ -12,7 +12,9 @@ A scene module defines
 - ``summarize(series, cfg, layout) -> dict``: the results for ``run.json``;
 - optionally ``validate(cfg)``: consistency checks, raising ConfigError;
 - optionally ``camera(cfg) -> {"box": [lo, hi]}``: the box the renderer frames;
-- optionally ``report(run_dir, series, meta)``: plots and Markdown for report.md.
+- optionally ``report(run_dir, series, meta)``: plots and Markdown for report.md;
+- optionally ``finish(sim, layout)``: read the finished simulation's state
+  (e.g. the gravel's impact record) into ``layout.extra`` for ``summarize``.
 """
 
 from __future__ import annotations

@@ -14,8 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import backend
+from . import bodies as bodies_mod
 from .config import Config, derive
 from .errors import ConfigError
+from .gravel import quat_matrix
 from .mps.pressure import PressureSolver
 from .mps.reference import lattice_offsets
 from .neighbors import GRIDS, GridSpec, NeighborList
@@ -23,8 +25,33 @@ from .state import Kind, Particles
 
 
 @dataclass
+class BodySpec:
+    """One gravel to create: its class, its particles' offsets (metres, body frame, centred on the
+    centroid) and its initial centre, orientation (unit quaternion w, x, y, z), velocity and
+    angular velocity."""
+
+    offsets: np.ndarray
+    centre: tuple
+    cls: int = 0
+    q: tuple = (1.0, 0.0, 0.0, 0.0)
+    v: tuple = (0.0, 0.0, 0.0)
+    w: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        self.offsets = np.asarray(self.offsets, float).reshape(-1, 3)
+        if self.cls == 0:
+            self.cls = len(self.offsets)
+
+    def positions(self) -> np.ndarray:
+        return np.asarray(self.centre, float) + self.offsets @ quat_matrix(self.q).T
+
+
+@dataclass
 class Layout:
-    """A scene's initial particles (numpy, metres) and the box they must stay in."""
+    """A scene's initial particles (numpy, metres), its gravel and the box everything must stay in.
+
+    ``spare_particles`` / ``spare_bodies``: room for particles and bodies created at run time.
+    """
 
     x: np.ndarray
     kind: np.ndarray
@@ -32,6 +59,9 @@ class Layout:
     hi: tuple
     v: np.ndarray | None = None
     normal: np.ndarray | None = None
+    bodies: list = field(default_factory=list)  # BodySpec
+    spare_particles: int = 0
+    spare_bodies: int = 0
     extra: dict = field(default_factory=dict)  # scene facts for measure/summarize
 
     def __post_init__(self):
@@ -59,9 +89,19 @@ class Simulation:
             k = int(np.argmax(outside))
             raise ConfigError(f"scene: particle {k} at {layout.x[k].tolist()} lies outside the domain box "
                               f"{self.lo.tolist()} .. {self.hi.tolist()}")
-        n = len(layout.x)
+        for b, spec in enumerate(layout.bodies):
+            pos = spec.positions()
+            out = np.any((pos < self.lo) | (pos > self.hi), axis=1)
+            if out.any():
+                raise ConfigError(f"scene: gravel {b} (class {spec.cls}, centre {np.round(spec.centre, 4).tolist()}) "
+                                  f"has a particle at {np.round(pos[int(np.argmax(out))], 4).tolist()} outside the "
+                                  f"domain box {self.lo.tolist()} .. {self.hi.tolist()}")
+        n_solid = sum(len(spec.offsets) for spec in layout.bodies)
+        n = len(layout.x) + n_solid + layout.spare_particles
         self.particles = Particles(n)
         self.particles.load(layout.x, layout.kind, v=layout.v, normal=layout.normal)
+        self.next_id = len(layout.x)
+        self.bodies = bodies_mod.Bodies(len(layout.bodies) + layout.spare_bodies)
         margin = d.r_list
         spec = GridSpec(self.lo - margin, self.hi + margin, d.r_list)
         self.grid = GRIDS[cfg.numerics.grid](spec, n)
@@ -75,6 +115,63 @@ class Simulation:
             np.max(np.linalg.norm(layout.v, axis=1)) if layout.v is not None and n else 0.0)}
         self.dt = self.next_dt(self.last["vmax"])
         self.fluid_count = int(np.sum(layout.kind == Kind.FLUID))
+        if layout.bodies:
+            self.add_bodies(layout.bodies)
+            self.check_placement()
+
+    # ------------------------------------------------------------------ gravel
+    @property
+    def particle_mass_solid(self) -> float:
+        return self.cfg.fluid.density * self.cfg.solid.density_ratio * self.derived.d ** 3
+
+    def add_bodies(self, specs: list[BodySpec]) -> np.ndarray:
+        """Create bodies and their solid particles; returns the new bodies' slots."""
+        b = self.bodies
+        m = len(specs)
+        if b.used + m > b.capacity:
+            raise ConfigError(f"{b.used} + {m} gravels exceed the room for {b.capacity} "
+                              "(Layout.spare_bodies sets it)")
+        rho_s = self.cfg.fluid.density * self.cfg.solid.density_ratio
+        d = self.derived.d
+        props = [bodies_mod.body_properties(spec.offsets, d, rho_s) for spec in specs]
+        slots = np.arange(b.used, b.used + m)
+        arr = lambda key: np.array([np.asarray(getattr(s, key), float) for s in specs]).reshape(m, -1)
+        bodies_mod.set_bodies(b.used, m, arr("centre"), arr("q"), arr("v"), arr("w"),
+                              np.arange(b.next_id, b.next_id + m, dtype=np.int32),
+                              np.array([s.cls for s in specs], np.int32),
+                              np.array([len(s.offsets) for s in specs], np.int32),
+                              np.array([p[0] for p in props], float),
+                              np.array([np.linalg.inv(p[1]) for p in props], float),
+                              b.state, b.info, b.log)
+        b.used += m
+        b.next_id += m
+        x = np.concatenate([s.positions() for s in specs])
+        counts = [len(s.offsets) for s in specs]
+        body = np.repeat(slots, counts)
+        v = np.concatenate([np.asarray(s.v, float) + np.cross(np.asarray(s.w, float), s.positions() - s.centre)
+                            for s in specs])
+        ids = np.arange(self.next_id, self.next_id + len(x))
+        self.particles.append(x, np.full(len(x), Kind.SOLID), ids, v=v, body=body,
+                              offset=np.concatenate([s.offsets for s in specs]))
+        self.next_id += len(x)
+        return slots
+
+    def check_placement(self) -> None:
+        """Refuse gravel placed into a wall, another gravel or (closer than d/2) the water."""
+        p, d = self.particles, self.derived.d
+        self.grid.bin(p)
+        self.neighbors.build(self.grid, p, self.derived.r_list)
+        bad, first, partner = (int(v) for v in bodies_mod.overlap(p.n, p.dyn, p.info, self.neighbors.start,
+                                                                  self.neighbors.j, d))
+        if bad:
+            a = p.to_numpy(("x", "kind", "body"))
+            what = {Kind.FLUID: "a water particle", Kind.WALL: "a wall particle", Kind.DUMMY: "a dummy wall particle",
+                    Kind.SOLID: f"gravel {a['body'][partner]}"}[Kind(int(a["kind"][partner]))]
+            gap = np.linalg.norm(a["x"][first] - a["x"][partner])
+            raise ConfigError(f"scene: gravel {a['body'][first]} overlaps {what}: particles at "
+                              f"{np.round(a['x'][first], 4).tolist()} and {np.round(a['x'][partner], 4).tolist()} "
+                              f"are {gap / d:.2f} d apart ({bad} such pairs; gravel needs 0.9 d from walls and "
+                              "other gravel, 0.5 d from water: carve the water with geometry.carve)")
 
     def restore(self, state: dict) -> None:
         """Continue from a checkpoint (see :mod:`tmps.io.checkpoint`): particles, clock, dt."""
@@ -83,7 +180,13 @@ class Simulation:
             raise ConfigError(f"checkpoint holds {meta['n']} particles, more than this scene's capacity "
                               f"{self.particles.capacity}")
         self.particles.load(state["x"], state["kind"], v=state["v"], normal=state["normal"],
-                            pressure=state["p"], ids=state["id"])
+                            pressure=state["p"], ids=state["id"], body=state["body"], offset=state["offset"])
+        self.next_id = int(meta["next_id"])
+        bodies = meta["bodies"]
+        if bodies["used"] > self.bodies.capacity:
+            raise ConfigError(f"checkpoint holds {bodies['used']} gravels, more than this scene's room "
+                              f"{self.bodies.capacity}")
+        self.bodies.load(state["bodies"], bodies["used"], bodies["next_id"])
         self.t, self.step, self.dt = float(meta["t"]), int(meta["step"]), float(meta["dt"])
         self.last = dict(meta["last"])
 
@@ -101,7 +204,7 @@ class Simulation:
         return advance(self, timers)
 
     def destroy(self) -> None:
-        for obj in (self.solver, self.neighbors, self.grid, self.particles):
+        for obj in (self.solver, self.neighbors, self.grid, self.bodies, self.particles):
             obj.destroy()
 
     def __enter__(self):

@@ -4,7 +4,9 @@ Layout (Genesis style):
 
 - ``dyn``  — dynamic state that moves with the particle: position ``x``,
   velocity ``v``, pressure ``p`` (kept for the CG warm start);
-- ``info`` — static information: stable ``id``, ``kind``, wall ``normal``;
+- ``info`` — static information: stable ``id``, ``kind``, wall ``normal``,
+  and for a solid particle its ``body`` (slot in :class:`tmps.bodies.Bodies`,
+  -1 otherwise) and rest ``offset`` from the body's centre in the body frame;
 - ``dyn_sorted`` / ``info_sorted`` — twins, so a reorder by cell is one
   struct assignment per particle and a copy back;
 - work arrays recomputed every step (number density, surface flag, PPE
@@ -29,14 +31,14 @@ class Kind(IntEnum):
     FLUID = 0   # moves; in the pressure solve
     WALL = 1    # fixed; in the pressure solve, with an outward normal
     DUMMY = 2   # fixed; counts toward number density only
-    SOLID = 3   # gravel (the gravel issue); reserved
+    SOLID = 3   # moves; in the pressure solve; belongs to a rigid body (gravel)
 
 
 def struct_types():
     """(Dynamic, Info) struct types, made after ``ti.init`` so ``float`` is its precision."""
     vec3 = ti.types.vector(3, float)
     dynamic = ti.types.struct(x=vec3, v=vec3, p=float)
-    info = ti.types.struct(id=ti.i32, kind=ti.i32, normal=vec3)
+    info = ti.types.struct(id=ti.i32, kind=ti.i32, normal=vec3, body=ti.i32, offset=vec3)
     return dynamic, info
 
 
@@ -67,7 +69,8 @@ class Particles:
     # ------------------------------------------------------------------ host I/O
     def load(self, x: np.ndarray, kind: np.ndarray, v: np.ndarray | None = None,
              normal: np.ndarray | None = None, pressure: np.ndarray | None = None,
-             ids: np.ndarray | None = None) -> None:
+             ids: np.ndarray | None = None, body: np.ndarray | None = None,
+             offset: np.ndarray | None = None) -> None:
         """Set the live particles from numpy arrays (the rest of the capacity is zeroed)."""
         m = len(x)
         if m > self.capacity:
@@ -87,16 +90,37 @@ class Particles:
         self.info.kind.from_numpy(pad(kind, (), np.int32))
         self.info.normal.from_numpy(pad(normal, (3,), fdt))
         self.info.id.from_numpy(pad(np.arange(m) if ids is None else ids, (), np.int32))
+        self.info.body.from_numpy(pad(np.full(m, -1) if body is None else body, (), np.int32))
+        self.info.offset.from_numpy(pad(offset, (3,), fdt))
         self.n = m
 
+    def append(self, x: np.ndarray, kind: np.ndarray, ids: np.ndarray, v: np.ndarray | None = None,
+               normal: np.ndarray | None = None, body: np.ndarray | None = None,
+               offset: np.ndarray | None = None) -> None:
+        """Add particles at slots n .. n+m-1 (one kernel launch; the rest is untouched)."""
+        m = len(x)
+        if self.n + m > self.capacity:
+            raise ValueError(f"{self.n} + {m} particles exceed the capacity {self.capacity}")
+        if m == 0:
+            return
+        z3 = np.zeros((m, 3))
+        _append(self.n, m, np.ascontiguousarray(x, np.float64),
+                np.ascontiguousarray(z3 if v is None else v, np.float64),
+                np.ascontiguousarray(kind, np.int32), np.ascontiguousarray(ids, np.int32),
+                np.ascontiguousarray(z3 if normal is None else normal, np.float64),
+                np.ascontiguousarray(np.full(m, -1) if body is None else body, np.int32),
+                np.ascontiguousarray(z3 if offset is None else offset, np.float64), self.dyn, self.info)
+        self.n += m
+
     def to_numpy(self, names=("x", "v", "p", "id", "kind", "normal", "nd")) -> dict[str, np.ndarray]:
-        """Live particles' arrays by name (``x v p`` dynamic, ``id kind normal`` static, ``nd`` work)."""
+        """Live particles' arrays by name (``x v p`` dynamic, ``id kind normal body offset`` static,
+        ``nd surface`` work)."""
         n = self.n
         out = {}
         for name in names:
             if name in ("x", "v", "p"):
                 f = getattr(self.dyn, name)
-            elif name in ("id", "kind", "normal"):
+            elif name in ("id", "kind", "normal", "body", "offset"):
                 f = getattr(self.info, name)
             else:
                 f = getattr(self, name)
@@ -107,6 +131,23 @@ class Particles:
         if self._tree is not None:
             self._tree.destroy()
             self._tree = None
+
+
+@ti.kernel
+def _append(start: ti.i32, m: ti.i32, x: ti.types.ndarray(), v: ti.types.ndarray(), kind: ti.types.ndarray(),
+            ids: ti.types.ndarray(), normal: ti.types.ndarray(), body: ti.types.ndarray(),
+            offset: ti.types.ndarray(), dyn: ti.template(), info: ti.template()):
+    for k in range(m):
+        i = start + k
+        for a in ti.static(range(3)):
+            dyn[i].x[a] = x[k, a]
+            dyn[i].v[a] = v[k, a]
+            info[i].normal[a] = normal[k, a]
+            info[i].offset[a] = offset[k, a]
+        dyn[i].p = 0.0
+        info[i].kind = kind[k]
+        info[i].id = ids[k]
+        info[i].body = body[k]
 
 
 @ti.kernel

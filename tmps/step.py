@@ -7,6 +7,7 @@ import time
 import numpy as np
 import taichi as ti
 
+from . import bodies as rigid
 from .errors import StabilityError
 from .mps import operators as ops
 
@@ -36,8 +37,9 @@ def advance(sim, timers: dict | None = None) -> dict:
 
     With ``timers`` (a dict), each stage's wall time is added to it by name.
     """
-    p, nl, d, num = sim.particles, sim.neighbors, sim.derived, sim.cfg.numerics
+    p, nl, d, num, sol = sim.particles, sim.neighbors, sim.derived, sim.cfg.numerics, sim.cfg.solid
     rho, nu, dt = sim.cfg.fluid.density, sim.cfg.fluid.viscosity, sim.dt
+    ratio = sol.density_ratio
     g = f64x3(*d.gravity)
     mark = _marker(timers)
 
@@ -52,22 +54,34 @@ def advance(sim, timers: dict | None = None) -> dict:
                           nu * d.lap_coef, g, dt, p.acc)             # u* = u + dt(nu lap u + g); x* += dt u*
     if num.collision_distance > 0:
         ops.collision(p.n, p.dyn, p.info, nl.start, nl.j, num.collision_distance * d.d,
-                      num.collision_restitution, dt, p.dv)           # K&O: close pairs stop approaching
+                      num.collision_restitution, ratio, dt, p.dv)    # K&O: close pairs stop approaching
     if not mixed:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n* and surface (density source)
     mark("explicit")
-    sim.solver.assemble(p, nl, d, rho, dt, num)                      # PPE rows + source term
+    sim.solver.assemble(p, nl, d, rho, dt, num, ratio)               # PPE rows + source term
     mark("assemble")
     it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter,
                                num.clamp_negative_pressure)          # Jacobi-PCG, warm start
     mark("cg")
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
                           ops.GRADIENT_FORMS[num.gradient], p.phat, p.acc)  # grad p at x*
-    ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho)                  # u += -dt/rho grad p; x += dt u'
+    ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho, ratio)           # u += -dt/rho_i grad p; x += dt u'
     ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.j, d.d,
                      num.collision_restitution)                      # no fluid particle behind a wall face
     mark("correct")
+    if sim.bodies.active:
+        b, nb, contact = sim.bodies, sim.bodies.used, sol.contact_distance * d.d
+        rigid.collide(p.n, nb, p.dyn, p.info, nl.start, nl.j, b.info, b.work, contact,
+                      sol.gravel_restitution, sim.particle_mass_solid, p.dv)  # gravel-gravel impulses
+        rigid.rigidify(p.n, nb, p.dyn, p.info, b.state, b.info, b.work,
+                       sim.particle_mass_solid)                      # clusters -> rigid, same momentum
+        rigid.repel(p.n, nb, p.dyn, p.info, nl.start, nl.j, b.state, b.info, b.work, b.log,
+                    contact, sol.repulsion, sim.t + dt, d.d, dt)     # eqs. 11-12: wall repulsion
+        rigid.integrate(nb, b.state, b.info, dt)                     # centre, orientation (midpoint)
+        rigid.place(p.n, nb, p.dyn, p.info, nl.start, nl.j, b.state, b.info, b.work,
+                    d.d)                                             # particles follow; wall guard
+        mark("gravel")
     sim.t += dt
     sim.step += 1
     vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
@@ -82,7 +96,7 @@ def advance(sim, timers: dict | None = None) -> dict:
 
 def _worst(sim, what: str) -> str:
     a = sim.particles.to_numpy(("x", "v", "id", "kind"))
-    fluid = a["kind"] == 0
+    fluid = (a["kind"] == 0) | (a["kind"] == 3)  # the moving kinds
     if what == "nan":
         bad = fluid & ~(np.isfinite(a["x"]).all(1) & np.isfinite(a["v"]).all(1))
     else:

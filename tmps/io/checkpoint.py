@@ -1,8 +1,9 @@
 """Checkpoints: the complete state of a run, written atomically, the last K kept.
 
 A checkpoint ``checkpoints/ckpt_SSSSSSSSS.npz`` (S = step) holds every live
-particle array (position, velocity, pressure, id, kind, normal) in the
-order the simulation holds them, the clock (t, step, and the dt chosen for
+particle array (position, velocity, pressure, id, kind, normal, body, rest
+offset) in the order the simulation holds them, every body array (state,
+properties, impact log), the clock (t, step, and the dt chosen for
 the next step), the output bookkeeping (frames written, next frame and
 series times) and the resolved config it was made with. Restoring it and
 stepping on reproduces the uninterrupted run up to the round-off of
@@ -18,7 +19,7 @@ import numpy as np
 
 from .atomic import atomic_path
 
-ARRAYS = ("x", "v", "p", "id", "kind", "normal")
+ARRAYS = ("x", "v", "p", "id", "kind", "normal", "body", "offset")
 
 
 def folder(run_dir) -> Path:
@@ -30,12 +31,15 @@ def save(run_dir, sim, bookkeeping: dict, keep: int) -> Path:
     d = folder(run_dir)
     d.mkdir(parents=True, exist_ok=True)
     arrays = sim.particles.to_numpy(ARRAYS)
+    bodies = {f"bodies_{k}": v for k, v in sim.bodies.to_numpy().items()}
     meta = {"t": sim.t, "step": sim.step, "dt": sim.dt, "last": sim.last, "n": sim.particles.n,
+            "next_id": sim.next_id, "bodies": {"used": sim.bodies.used, "next_id": sim.bodies.next_id},
             "config": sim.cfg.to_dict(), **bookkeeping}
     path = d / f"ckpt_{sim.step:09d}.npz"
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez(fh, meta=np.frombuffer(json.dumps(meta, default=float).encode(), dtype=np.uint8), **arrays)
+            np.savez(fh, meta=np.frombuffer(json.dumps(meta, default=float).encode(), dtype=np.uint8), **arrays,
+                     **bodies)
     for old in sorted(d.glob("ckpt_*.npz"))[:-keep]:
         old.unlink()
     return path
@@ -50,5 +54,6 @@ def load(path) -> dict:
     """``{"meta": {...}, "x": ..., ...}`` from a checkpoint file."""
     with np.load(path) as z:
         out = {k: z[k] for k in ARRAYS}
+        out["bodies"] = {k[len("bodies_"):]: z[k] for k in z.files if k.startswith("bodies_")}
         out["meta"] = json.loads(bytes(z["meta"]).decode())
     return out

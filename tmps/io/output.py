@@ -5,6 +5,8 @@
     run.json              resolved config, derived values, versions, arch, status, summary
     particles/NNNNNN.vtu  live particles (meshio), point data picked by name
     particles.pvd         the series, so ParaView opens the run in one click
+    bodies/NNNNNN.csv     the gravel at each particle file: id, class, centre, velocity,
+                          angular velocity, quaternion (only when the scene has gravel)
     series.csv            the scene's measurements against time
 
 Every file is written atomically (see :mod:`tmps.io.atomic`).
@@ -22,7 +24,10 @@ import numpy as np
 from .atomic import atomic_path, write_json, write_text
 
 #: point arrays written to the VTU files, by name (see Particles.to_numpy)
-VTU_FIELDS = {"kind": "kind", "id": "id", "velocity": "v", "pressure": "p", "number_density": "nd"}
+VTU_FIELDS = {"kind": "kind", "id": "id", "body": "body", "velocity": "v", "pressure": "p",
+              "number_density": "nd"}
+BODY_COLUMNS = ("id", "class", "cx", "cy", "cz", "vx", "vy", "vz", "wx", "wy", "wz", "qw", "qx", "qy", "qz",
+                "impacts")
 
 
 class OutputDir:
@@ -34,8 +39,10 @@ class OutputDir:
         self.rows: list[dict] = []
 
     # ------------------------------------------------------------------ particles
-    def write_frame(self, particles, t: float) -> Path:
+    def write_frame(self, particles, t: float, bodies=None) -> Path:
         k = len(self.frames)
+        if bodies is not None and bodies.active:
+            self.write_bodies(bodies, k)
         name = f"particles/{k:06d}.vtu"
         arrays = particles.to_numpy(("x",) + tuple(VTU_FIELDS.values()))
         x = arrays["x"]
@@ -50,6 +57,20 @@ class OutputDir:
             meshio.write(tmp, mesh, file_format="vtu")
         self.frames.append((t, name))
         self._write_pvd()
+        return path
+
+    def write_bodies(self, bodies, k: int) -> Path:
+        tab = bodies.table()
+        cols = [tab["id"][:, None], tab["cls"][:, None], tab["c"], tab["v"], tab["w"], tab["q"],
+                tab["impacts"][:, None]]
+        data = np.concatenate([np.asarray(c, float) for c in cols], axis=1)
+        lines = [",".join(BODY_COLUMNS)]
+        for row in data:
+            lines.append(",".join([str(int(row[0])), str(int(row[1]))] + [f"{v:.9g}" for v in row[2:-1]]
+                                  + [str(int(row[-1]))]))
+        (self.root / "bodies").mkdir(exist_ok=True)
+        path = self.root / f"bodies/{k:06d}.csv"
+        write_text(path, "\n".join(lines) + "\n")
         return path
 
     def _write_pvd(self) -> None:
@@ -69,6 +90,9 @@ class OutputDir:
         keep = {name for _, name in self.frames}
         for f in (self.root / "particles").glob("*.vtu"):
             if f"particles/{f.name}" not in keep:
+                f.unlink()
+        for f in (self.root / "bodies").glob("*.csv"):
+            if f"particles/{f.stem}.vtu" not in keep:
                 f.unlink()
         self._write_pvd()
         path = self.root / "series.csv"

@@ -13,8 +13,14 @@ Operators, with :math:`D_0 = 3`, :math:`w` of eq. (5), :math:`r_{ij} = x_j - x_i
 
 :math:`\hat p_i = \min(p_i, \min_j p_j)` in the ``pmin`` form, :math:`p_i` in
 the paper's ``plain`` form. The gradient and Laplacian run over the
-particles in the pressure solve (fluid and wall); the number density counts
-every kind, dummies included.
+particles in the pressure solve (fluid, wall and solid); the number density
+counts every kind, dummies included.
+
+Solid particles (gravel) take part in every stage like water (eqs. 1-4 of
+the paper: each phase feels the pressure and viscous terms of liquid and
+solid neighbours alike) with their own density rho_s = ``ratio`` rho_l in
+the pressure correction; their rigid motion is restored afterwards by
+:mod:`tmps.bodies`.
 """
 
 
@@ -25,6 +31,7 @@ from ..state import Kind
 FLUID = int(Kind.FLUID)
 WALL = int(Kind.WALL)
 DUMMY = int(Kind.DUMMY)
+SOLID = int(Kind.SOLID)
 
 f64x3 = ti.types.vector(3, ti.f64)  # host constants travel as f64, cast inside
 
@@ -41,63 +48,94 @@ def weight(r, re):
 @ti.func
 def in_solve(kind):
     """Kinds whose pressure is solved and which carry the gradient/Laplacian."""
-    return kind == FLUID or kind == WALL
+    return kind == FLUID or kind == WALL or kind == SOLID
+
+
+@ti.func
+def moving(kind):
+    """Kinds that move: water and the solid particles of gravel."""
+    return kind == FLUID or kind == SOLID
+
+
+@ti.func
+def same_body(info, i, j):
+    """Both particles are solid particles of the same gravel."""
+    return info[i].kind == SOLID and info[j].kind == SOLID and info[i].body == info[j].body
+
+
+@ti.func
+def relative_density(kind, ratio):
+    """rho / rho_l of a particle: ``ratio`` for solid particles, 1 otherwise."""
+    r = 1.0
+    if kind == SOLID:
+        r = ratio
+    return r
 
 
 @ti.kernel
 def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
                       nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3, dt: float,
                       acc: ti.template()):
-    """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid only).
+    """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid and solid).
 
     ``visc_coef`` = nu * 2 D0 / (n0 lambda). Wall velocities (zero) enter the
-    Laplacian, giving the no-slip wall of K&O.
+    Laplacian, giving the no-slip wall of K&O. Pairs inside one gravel are
+    skipped: a rigid body has no internal strain, and the MPS pair terms are
+    not central, so they would exert a spurious internal torque.
     """
     for i in range(n):
         a = ti.Vector([0.0, 0.0, 0.0])
-        if info[i].kind == FLUID:
+        if moving(info[i].kind):
             xi = dyn[i].x
             vi = dyn[i].v
             lap = ti.Vector([0.0, 0.0, 0.0])
             for k in range(nb_start[i], nb_start[i + 1]):
                 j = nb_j[k]
-                if in_solve(info[j].kind):
+                if in_solve(info[j].kind) and not same_body(info, i, j):
                     lap += (dyn[j].v - vi) * weight((dyn[j].x - xi).norm(), re_lap)
             a = visc_coef * lap + ti.cast(g, float)
         acc[i] = a
     for i in range(n):
-        if info[i].kind == FLUID:
+        if moving(info[i].kind):
             dyn[i].v += dt * acc[i]
             dyn[i].x += dt * dyn[i].v
 
 
 @ti.kernel
 def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-              nb_j: ti.template(), dist: float, restitution: float, dt: float, dv: ti.template()):
-    """K&O collision: fluid pairs closer than ``dist`` that still approach exchange
-    the normal momentum (1 + e)/2 of their relative velocity (equal masses); a
-    wall or dummy partner is immovable, so the fluid particle takes the whole
-    (1 + e) share. Positions follow the velocity change over dt."""
+              nb_j: ti.template(), dist: float, restitution: float, ratio: float, dt: float,
+              dv: ti.template()):
+    """K&O collision: pairs closer than ``dist`` that still approach exchange the
+    normal momentum (1 + e) m_j / (m_i + m_j) of their relative velocity; a
+    wall or dummy partner is immovable (the fluid particle takes the whole
+    (1 + e) share). Fluid-fluid and fluid-solid pairs only (masses 1 and
+    ``ratio``): solid-wall and solid-solid contacts are the bodies' stages.
+    Positions follow the velocity change over dt."""
     for i in range(n):
         d = ti.Vector([0.0, 0.0, 0.0])
-        if info[i].kind == FLUID:
+        ki = info[i].kind
+        if moving(ki):
             xi = dyn[i].x
             vi = dyn[i].v
+            mi = relative_density(ki, ratio)
             for k in range(nb_start[i], nb_start[i + 1]):
                 j = nb_j[k]
-                rij = dyn[j].x - xi
-                r = rij.norm()
-                if 0.0 < r < dist:
-                    e = rij / r
-                    vn = (vi - dyn[j].v).dot(e)
-                    if vn > 0.0:
-                        share = 0.5
-                        if info[j].kind != FLUID:
+                kj = info[j].kind
+                if ki == FLUID or kj == FLUID:
+                    rij = dyn[j].x - xi
+                    r = rij.norm()
+                    if 0.0 < r < dist:
+                        e = rij / r
+                        vn = (vi - dyn[j].v).dot(e)
+                        if vn > 0.0:
                             share = 1.0
-                        d -= share * (1.0 + restitution) * vn * e
+                            if moving(kj):
+                                mj = relative_density(kj, ratio)
+                                share = mj / (mi + mj)
+                            d -= share * (1.0 + restitution) * vn * e
         dv[i] = d
     for i in range(n):
-        if info[i].kind == FLUID:
+        if moving(info[i].kind):
             dyn[i].v += dv[i]
             dyn[i].x += dt * dv[i]
 
@@ -179,7 +217,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
         phat[i] = pref
     for i in range(n):
         gvec = ti.Vector([0.0, 0.0, 0.0])
-        if info[i].kind == FLUID:
+        if moving(info[i].kind):
             xi = dyn[i].x
             pi = dyn[i].p
             for k in range(nb_start[i], nb_start[i + 1]):
@@ -203,25 +241,25 @@ GRADIENT_FORMS = {"plain": 0, "pmin": 1}
 
 @ti.kernel
 def correct(n: ti.i32, dyn: ti.template(), info: ti.template(), grad: ti.template(), dt: float,
-            rho: float):
-    """u' = -dt/rho grad p;  u += u';  x += dt u'."""
+            rho: float, ratio: float):
+    """u' = -dt/rho_i grad p;  u += u';  x += dt u'  (rho_i = rho, or ratio rho for solid particles)."""
     for i in range(n):
-        if info[i].kind == FLUID:
-            du = -dt / rho * grad[i]
+        if moving(info[i].kind):
+            du = -dt / (rho * relative_density(info[i].kind, ratio)) * grad[i]
             dyn[i].v += du
             dyn[i].x += dt * du
 
 
 @ti.kernel
 def health(n: ti.i32, dyn: ti.template(), info: ti.template(), lo_: f64x3, hi_: f64x3) -> f64x3:
-    """(max fluid speed, non-finite count, out-of-box count) over the live particles."""
+    """(max speed, non-finite count, out-of-box count) over the live moving particles."""
     lo = ti.cast(lo_, float)
     hi = ti.cast(hi_, float)
     vmax = 0.0
     bad = 0
     out = 0
     for i in range(n):
-        if info[i].kind == FLUID:
+        if moving(info[i].kind):
             x = dyn[i].x
             v = dyn[i].v
             s = v.norm()

@@ -8,8 +8,11 @@ For every fluid or wall particle i that is not on the free surface:
    = \gamma\frac{\rho}{\Delta t^2}\frac{n_i - n^0}{n^0}
      \;\Big[-\frac{\rho}{\Delta t}\langle\nabla\cdot u^*\rangle_i\Big]_{\text{mixed}}
 
-with :math:`a_{ij} = \frac{2D_0}{n^0\lambda} w(|r_{ij}|)` over fluid and wall
-neighbours j within :math:`r_e^{lap}`; a free-surface neighbour has p = 0
+with :math:`a_{ij} = \frac{2D_0}{n^0\lambda} w(|r_{ij}|)\,\frac{2\rho}{\rho_i+\rho_j}` over fluid,
+wall and solid neighbours j within :math:`r_e^{lap}` (the two-phase form
+:math:`\nabla\cdot(\rho^{-1}\nabla p)` times :math:`\rho = \rho_l`, with the mean density of the
+pair, so the matrix stays symmetric; the correction divides by each
+particle's own density); a free-surface neighbour has p = 0
 (Dirichlet), so it adds to the diagonal only. With the number-density
 source (Koshizuka & Oka) n_i is n* at the predicted positions; with the mixed
 source (Tanaka & Masunaga 2010) it is n^k at the start of the step, since the
@@ -29,7 +32,7 @@ residual ``|b - A p| / |b| < tol``. Dot products accumulate in float64.
 import taichi as ti
 
 from ..scan import block_count, exclusive_scan
-from .operators import in_solve, weight
+from .operators import in_solve, relative_density, weight
 
 f64x3 = ti.types.vector(3, ti.f64)
 CGScalars = ti.types.struct(rz=ti.f64, rr=ti.f64, tol2=ti.f64, alpha=ti.f64, beta=ti.f64,
@@ -44,7 +47,7 @@ def _assemble(fill: ti.template(), mixed: ti.template(), n: ti.i32, dyn: ti.temp
               info: ti.template(), nd: ti.template(), surface: ti.template(),
               nb_start: ti.template(), nb_j: ti.template(), re_lap: float, re_n: float,
               lap_coef: float, n0: float, rho: float, dt: float, alpha: float, gamma: float,
-              diag: ti.template(), rhs: ti.template(), mcount: ti.template(),
+              ratio: float, diag: ti.template(), rhs: ti.template(), mcount: ti.template(),
               mstart: ti.template(), mcol: ti.template(), mval: ti.template()):
     for i in range(n):
         m = 0
@@ -57,12 +60,13 @@ def _assemble(fill: ti.template(), mixed: ti.template(), n: ti.i32, dyn: ti.temp
             xi = dyn[i].x
             dg = alpha * rho / (dt * dt)
             div = 0.0
+            ri = relative_density(info[i].kind, ratio)
             for k in range(nb_start[i], nb_start[i + 1]):
                 j = nb_j[k]
                 if in_solve(info[j].kind):
                     rij = dyn[j].x - xi
                     r = rij.norm()
-                    a = lap_coef * weight(r, re_lap)
+                    a = lap_coef * weight(r, re_lap) * 2.0 / (ri + relative_density(info[j].kind, ratio))
                     if a > 0.0:
                         dg += a
                         if surface[j] == 0:
@@ -199,11 +203,11 @@ class PressureSolver:
         fb.dense(ti.i, self.slots).place(self.mcol, self.mval)
         self._slot_tree = fb.finalize()
 
-    def assemble(self, p, nl, d, rho: float, dt: float, num) -> None:
-        """Build the matrix rows and right-hand side at the predicted state."""
+    def assemble(self, p, nl, d, rho: float, dt: float, num, ratio: float = 1.0) -> None:
+        """Build the matrix rows and right-hand side at the predicted state (``ratio``: rho_s/rho_l)."""
         mixed = num.source == "mixed"
         args = (p.n, p.dyn, p.info, p.nd, p.surface, nl.start, nl.j, d.re_lap, d.re_n, d.lap_coef,
-                d.n0, rho, dt, num.compressibility, num.relaxation, self.diag, self.rhs, self.mcount,
+                d.n0, rho, dt, num.compressibility, num.relaxation, ratio, self.diag, self.rhs, self.mcount,
                 self.mstart, self.mcol, self.mval)
         _assemble(False, mixed, *args)
         exclusive_scan(self.mcount, p.n, self.mstart, self.msums)

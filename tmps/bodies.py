@@ -1,0 +1,469 @@
+r"""Rigid bodies: gravel as clusters of solid particles (the paper's section 2(1)-(2)).
+
+Each body has, in its own SNode tree (struct-of-arrays, ``capacity`` slots):
+
+- ``state``: centre of mass ``c``, orientation ``q`` (unit quaternion w, x, y, z),
+  linear velocity ``v``, angular momentum ``L`` (world frame) and the angular
+  velocity ``w`` that follows from it;
+- ``info``: stable ``id``, gravel ``cls`` (particles per gravel), ``alive``,
+  particle ``count``, ``mass`` and the inverse inertia tensor in the body frame;
+- ``log``: the impact record the calibration and the abrasion model read.
+
+A solid particle (``Kind.SOLID``) stores its body slot and its rest offset
+``s_i`` (body frame, from the centre of mass); its position is always
+``c + R(q) s_i`` and its velocity ``v + w x R(q) s_i`` at the end of a step.
+
+**Passively moving solid** (Koshizuka, Nobe & Oka 1998). The solid
+particles go through the fluid stages like water (viscosity, gravity, the
+pressure gradient with their own density ``rho_s``). Their velocity change
+over the step, :math:`\delta v_i`, is then turned into the rigid motion with
+the same linear and angular momentum,
+
+.. math::
+   v \mathrel{+}= \frac{1}{N}\sum_i \delta v_i, \qquad
+   L \mathrel{+}= m\sum_i R s_i \times \delta v_i, \qquad
+   \omega = R\, I_b^{-1} R^{T} L,
+
+with the body inertia :math:`I_b = m\sum_i (|s_i|^2 E - s_i s_i^T) + N m d^2/6\,E`
+(the last term: each particle is a cube of side d, so a one-particle
+gravel has an inertia too). Working on the change :math:`\delta v_i` (not
+on :math:`v_i`) keeps the spin that the particle velocities cannot carry.
+The orientation advances by the explicit midpoint rule on the rotation group
+(:math:`\omega` re-evaluated at the half-step orientation from the conserved
+L), which keeps L exactly and the kinetic energy to second order.
+
+**Wall repulsion** (eqs. 11-12). A gravel touches the wall where one of its
+solid particles stands over a wall particle (lateral distance < d) at a
+height h = (x_i - x_j) . zeta_j along that particle's normal that falls below
+``contact_distance`` (default d: the two particles' cubes meet) within the
+step, h + dt min(0, v . zeta_j) < contact_distance. A height, not a centre
+distance: a one-particle gravel can sit in the hollow between four wall
+particles at a centre distance of d while 0.3 d too deep. Where the paper is silent
+this code reads eqs. 11-12 as follows, and calibrates alpha_res for this
+reading (``tmps calibrate restitution``):
+
+- the force is applied **once per gravel and step**, along the mean local
+  normal :math:`\zeta` of all the wall particles it touches (a per-particle
+  sum would scale the rebound with the number of touched particles, i.e.
+  with the gravel's size and the wall lattice);
+- it acts only while the centroid approaches, :math:`u_\zeta = v\cdot\zeta < 0`;
+- it acts on the centroid (no torque): :math:`\Delta v = f_\zeta\,\Delta t\,\zeta
+  = -(1+\alpha_{res})\, u_\zeta\, \zeta`.
+
+**Gravel-gravel contact.** The pressure solve pushes gravels apart as they
+approach; in addition, solid particles of two different bodies closer than
+``contact_distance`` that still approach exchange the impulse
+:math:`(1+e)\,\mu\,v_n` of a two-body collision (:math:`\mu = M_aM_b/(M_a+M_b)`),
+shared out over the body's approaching pairs of that step, before the
+rigid-motion reset. For one pair of bodies this conserves momentum exactly;
+with three or more bodies in contact at once it is an approximation.
+
+**Wall guard.** After the move, a body any of whose particles sits less than
+d/2 above a wall particle's face plane (the no-penetration rule of the fluid)
+is pushed back out along the mean normal and loses its velocity into the wall.
+"""
+
+import numpy as np
+import taichi as ti
+
+from .state import Kind
+
+FLUID = int(Kind.FLUID)
+WALL = int(Kind.WALL)
+DUMMY = int(Kind.DUMMY)
+SOLID = int(Kind.SOLID)
+
+STATE = ("c", "q", "v", "L", "w")
+NOT_YET = -1e30  # u_out before the gravel has separated from the wall
+INFO = ("id", "cls", "alive", "count", "mass", "inv_inertia")
+LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit")
+
+
+def body_types():
+    vec3 = ti.types.vector(3, float)
+    vec4 = ti.types.vector(4, float)
+    mat3 = ti.types.matrix(3, 3, float)
+    state = ti.types.struct(c=vec3, q=vec4, v=vec3, L=vec3, w=vec3)
+    info = ti.types.struct(id=ti.i32, cls=ti.i32, alive=ti.i32, count=ti.i32, mass=float, inv_inertia=mat3)
+    # impacts: contact events (approach after no contact); touching: in contact this step;
+    # t_first, u_in, zeta: time, normal velocity and normal of the first impact; u_out: the normal
+    # velocity at separation (the first step after it out of contact); impulse: M |dv| of this step's repulsion;
+    # hit: the touched wall particle nearest the centroid this step (-1: none)
+    log = ti.types.struct(impacts=ti.i32, touching=ti.i32, t_first=float, u_in=float, u_out=float,
+                          zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32)
+    work = ti.types.struct(dp=vec3, dl=vec3, normal=vec3, contacts=ti.i32, pairs=ti.i32, push=float,
+                           push_dir=vec3, hit_d=float)
+    return state, info, log, work
+
+
+class Bodies:
+    """The rigid bodies of one simulation, owning their SNode tree."""
+
+    def __init__(self, capacity: int):
+        self.capacity = max(1, int(capacity))
+        State, Info, Log, Work = body_types()
+        fb = ti.FieldsBuilder()
+        self.state = State.field(layout=ti.Layout.SOA)
+        self.info = Info.field(layout=ti.Layout.SOA)
+        self.log = Log.field(layout=ti.Layout.SOA)
+        self.work = Work.field(layout=ti.Layout.SOA)
+        fb.dense(ti.i, self.capacity).place(self.state, self.info, self.log, self.work)
+        self._tree = fb.finalize()
+        self.info.alive.fill(0)
+        self.log.hit.fill(-1)
+        self.used = 0          # slots 0 .. used-1 have been handed out
+        self.next_id = 0
+
+    @property
+    def active(self) -> bool:
+        return self.used > 0
+
+    def to_numpy(self) -> dict[str, np.ndarray]:
+        """Every body array of the used slots, by ``state_``/``info_``/``log_`` name."""
+        out = {}
+        for prefix, struct, names in (("state", self.state, STATE), ("info", self.info, INFO),
+                                      ("log", self.log, LOG)):
+            for name in names:
+                out[f"{prefix}_{name}"] = getattr(struct, name).to_numpy()[: self.used]
+        return out
+
+    def load(self, arrays: dict, used: int, next_id: int) -> None:
+        if used > self.capacity:
+            raise ValueError(f"{used} bodies exceed the capacity {self.capacity}")
+        for prefix, struct, names in (("state", self.state, STATE), ("info", self.info, INFO),
+                                      ("log", self.log, LOG)):
+            for name in names:
+                f = getattr(struct, name)
+                full = f.to_numpy()
+                full[:used] = arrays[f"{prefix}_{name}"]
+                full[used:] = 0 if name != "hit" else -1
+                f.from_numpy(full)
+        self.used, self.next_id = int(used), int(next_id)
+
+    def table(self) -> dict[str, np.ndarray]:
+        """The live bodies: id, class, centre, velocity, angular velocity, quaternion, impacts."""
+        a = self.to_numpy()
+        live = a["info_alive"] == 1
+        return {"id": a["info_id"][live], "cls": a["info_cls"][live], "c": a["state_c"][live],
+                "v": a["state_v"][live], "w": a["state_w"][live], "q": a["state_q"][live],
+                "impacts": a["log_impacts"][live], "touching": a["log_touching"][live],
+                "mass": a["info_mass"][live], "slot": np.nonzero(live)[0]}
+
+    def destroy(self) -> None:
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
+
+
+def body_properties(offsets: np.ndarray, d: float, rho_s: float):
+    """(mass, body-frame inertia) of a cluster of cubes of side d at ``offsets`` (centred)."""
+    m = rho_s * d ** 3
+    s = np.asarray(offsets, float)
+    inertia = m * (np.sum(s * s) * np.eye(3) - s.T @ s) + len(s) * m * d * d / 6.0 * np.eye(3)
+    return m * len(s), inertia
+
+
+# ----------------------------------------------------------------------------- rotation helpers
+
+
+@ti.func
+def quat_mat(q):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return ti.Matrix([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+@ti.func
+def quat_mul(a, b):
+    return ti.Vector([a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+                      a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+                      a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+                      a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]])
+
+
+@ti.func
+def rotate(q, w, h):
+    """q turned by the rotation vector w h (exact for constant w), renormalised."""
+    ang = w.norm() * h
+    out = q
+    if ang > 0.0:
+        axis = w.normalized()
+        s = ti.sin(0.5 * ang)
+        dq = ti.Vector([ti.cos(0.5 * ang), s * axis[0], s * axis[1], s * axis[2]])
+        out = quat_mul(dq, q)
+    return out.normalized()
+
+
+@ti.func
+def omega(q, inv_ib, L):
+    R = quat_mat(q)
+    return R @ inv_ib @ R.transpose() @ L
+
+
+@ti.func
+def touches(xi, vb, xj, nj, kind_j, dist, d, dt):
+    """Solid particle at xi (body velocity vb) touches wall particle j this step: j is a wall or
+    dummy particle whose footprint (lateral distance < d) lies under xi, and the height
+    h = (xi - xj) . n_j falls below ``dist`` within the step (h + dt min(0, vb . n_j) < dist)."""
+    hit = False
+    if kind_j == WALL or kind_j == DUMMY:
+        r = xi - xj
+        h = r.dot(nj)
+        lateral2 = r.norm_sqr() - h * h
+        if lateral2 < d * d and -d < h and h + dt * ti.min(0.0, vb.dot(nj)) < dist:
+            hit = True
+    return hit
+
+
+@ti.func
+def rigid_position(state, info, i):
+    b = info[i].body
+    return state[b].c + quat_mat(state[b].q) @ info[i].offset
+
+
+# ----------------------------------------------------------------------------- stages
+
+
+@ti.kernel
+def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+            nb_j: ti.template(), binfo: ti.template(), work: ti.template(), dist: float,
+            restitution: float, m_p: float, dv: ti.template()):
+    """Gravel-gravel: approaching solid pairs of two bodies closer than ``dist`` exchange the
+    two-body impulse (1 + e) mu v_n, shared over the body's approaching pairs."""
+    for b in range(nbodies):
+        work[b].pairs = 0
+    for i in range(n):
+        if info[i].kind == SOLID:
+            a = info[i].body
+            xi, vi = dyn[i].x, dyn[i].v
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if info[j].kind == SOLID and info[j].body != a:
+                    rij = dyn[j].x - xi
+                    r = rij.norm()
+                    if 0.0 < r < dist and (vi - dyn[j].v).dot(rij) > 0.0:
+                        work[a].pairs += 1
+    for i in range(n):
+        d = ti.Vector([0.0, 0.0, 0.0])
+        if info[i].kind == SOLID:
+            a = info[i].body
+            xi, vi = dyn[i].x, dyn[i].v
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if info[j].kind == SOLID and info[j].body != a:
+                    rij = dyn[j].x - xi
+                    r = rij.norm()
+                    if 0.0 < r < dist:
+                        e = rij / r
+                        vn = (vi - dyn[j].v).dot(e)
+                        if vn > 0.0:
+                            ma, mb = binfo[a].mass, binfo[info[j].body].mass
+                            mu = ma * mb / (ma + mb)
+                            d -= (1.0 + restitution) * mu / m_p * vn / work[a].pairs * e
+        dv[i] = d
+    for i in range(n):
+        if info[i].kind == SOLID:
+            dyn[i].v += dv[i]
+
+
+@ti.kernel
+def rigidify(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
+             binfo: ti.template(), work: ti.template(), m_p: float):
+    """Reset each cluster to the rigid motion with the same linear and angular momentum."""
+    for b in range(nbodies):
+        work[b].dp = ti.Vector([0.0, 0.0, 0.0])
+        work[b].dl = ti.Vector([0.0, 0.0, 0.0])
+    for i in range(n):
+        if info[i].kind == SOLID:
+            b = info[i].body
+            r = quat_mat(state[b].q) @ info[i].offset
+            dvi = dyn[i].v - (state[b].v + state[b].w.cross(r))
+            work[b].dp += dvi
+            work[b].dl += r.cross(dvi)
+    for b in range(nbodies):
+        if binfo[b].alive == 1:
+            state[b].v += work[b].dp / binfo[b].count
+            state[b].L += m_p * work[b].dl
+            state[b].w = omega(state[b].q, binfo[b].inv_inertia, state[b].L)
+
+
+@ti.kernel
+def repel(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+          nb_j: ti.template(), state: ti.template(), binfo: ti.template(), work: ti.template(),
+          log: ti.template(), dist: float, alpha: float, t: float, d: float, dt: float):
+    """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it."""
+    for b in range(nbodies):
+        work[b].normal = ti.Vector([0.0, 0.0, 0.0])
+        work[b].contacts = 0
+        work[b].hit_d = 1e30
+        log[b].hit = -1
+        log[b].impulse = 0.0
+    for i in range(n):
+        if info[i].kind == SOLID:
+            b = info[i].body
+            xi = rigid_position(state, info, i)
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
+                    work[b].normal += info[j].normal
+                    work[b].contacts += 1
+                    ti.atomic_min(work[b].hit_d, (dyn[j].x - state[b].c).norm())
+    for i in range(n):  # the touched wall particle nearest the centroid (ties: any)
+        if info[i].kind == SOLID:
+            b = info[i].body
+            xi = rigid_position(state, info, i)
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
+                    if (dyn[j].x - state[b].c).norm() == work[b].hit_d:
+                        log[b].hit = j
+    for b in range(nbodies):
+        if binfo[b].alive == 1:
+            touching = 0
+            if work[b].contacts > 0 and work[b].normal.norm() > 0.0:
+                touching = 1
+                zeta = work[b].normal.normalized()
+                u = state[b].v.dot(zeta)
+                if u < 0.0:
+                    dv = -(1.0 + alpha) * u * zeta
+                    state[b].v += dv
+                    log[b].impulse = binfo[b].mass * dv.norm()
+                    log[b].impulse_sum += log[b].impulse
+                    if log[b].touching == 0:
+                        log[b].impacts += 1
+                        if log[b].impacts == 1:
+                            log[b].t_first = t
+                            log[b].u_in = u
+                            log[b].zeta = zeta
+                            log[b].u_out = NOT_YET
+            if log[b].impacts == 1 and touching == 0 and log[b].u_out == NOT_YET:
+                log[b].u_out = state[b].v.dot(log[b].zeta)  # separation: the first step out of contact
+            log[b].touching = touching
+
+
+@ti.kernel
+def integrate(nbodies: ti.i32, state: ti.template(), binfo: ti.template(), dt: float):
+    """c += v dt; q by the explicit midpoint rule on the rotation group with L held fixed."""
+    for b in range(nbodies):
+        if binfo[b].alive == 1:
+            s = state[b]
+            w1 = omega(s.q, binfo[b].inv_inertia, s.L)
+            w2 = omega(rotate(s.q, w1, 0.5 * dt), binfo[b].inv_inertia, s.L)
+            q = rotate(s.q, w2, dt)
+            state[b].q = q
+            state[b].c = s.c + dt * s.v
+            state[b].w = omega(q, binfo[b].inv_inertia, s.L)
+
+
+@ti.kernel
+def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+          nb_j: ti.template(), state: ti.template(), binfo: ti.template(), work: ti.template(), d: float):
+    """Solid particles follow their body; then the wall guard (no particle centre less than
+    d/2 above a wall particle's face plane, the fluid's rule)."""
+    for i in range(n):
+        if info[i].kind == SOLID:
+            b = info[i].body
+            r = quat_mat(state[b].q) @ info[i].offset
+            dyn[i].x = state[b].c + r
+            dyn[i].v = state[b].v + state[b].w.cross(r)
+    for b in range(nbodies):
+        work[b].push = 0.0
+        work[b].push_dir = ti.Vector([0.0, 0.0, 0.0])
+    for i in range(n):
+        if info[i].kind == SOLID:
+            b = info[i].body
+            xi = dyn[i].x
+            hmin = 0.5 * d
+            nrm = ti.Vector([0.0, 0.0, 0.0])
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                if info[j].kind == WALL or info[j].kind == DUMMY:
+                    rij = xi - dyn[j].x
+                    if rij.norm() < 1.5 * d:
+                        h = rij.dot(info[j].normal)
+                        if h < hmin:
+                            hmin = h
+                            nrm = info[j].normal
+            if hmin < 0.5 * d:
+                ti.atomic_max(work[b].push, 0.5 * d - hmin)
+                work[b].push_dir += (0.5 * d - hmin) * nrm
+    for b in range(nbodies):
+        if binfo[b].alive == 1 and work[b].push > 0.0:
+            u = work[b].push_dir.normalized()
+            work[b].push_dir = work[b].push * u
+            state[b].c += work[b].push * u
+            vn = state[b].v.dot(u)
+            if vn < 0.0:
+                state[b].v -= vn * u
+    for i in range(n):
+        if info[i].kind == SOLID:
+            b = info[i].body
+            if work[b].push > 0.0:
+                dyn[i].x += work[b].push_dir
+                r = quat_mat(state[b].q) @ info[i].offset
+                dyn[i].v = state[b].v + state[b].w.cross(r)
+
+
+@ti.kernel
+def set_bodies(start: ti.i32, m: ti.i32, c: ti.types.ndarray(), q: ti.types.ndarray(), v: ti.types.ndarray(),
+               w: ti.types.ndarray(), ids: ti.types.ndarray(), cls: ti.types.ndarray(),
+               count: ti.types.ndarray(), mass: ti.types.ndarray(), inv_inertia: ti.types.ndarray(),
+               state: ti.template(), binfo: ti.template(), log: ti.template()):
+    """Write bodies start .. start+m-1 (angular momentum from the given angular velocity)."""
+    for k in range(m):
+        b = start + k
+        qq = ti.Vector([q[k, 0], q[k, 1], q[k, 2], q[k, 3]]).normalized()
+        inv = ti.Matrix.zero(float, 3, 3)
+        for r, s in ti.static(ti.ndrange(3, 3)):
+            inv[r, s] = inv_inertia[k, r, s]
+        wv = ti.Vector([w[k, 0], w[k, 1], w[k, 2]])
+        R = quat_mat(qq)
+        L = R @ inv.inverse() @ R.transpose() @ wv
+        state[b].c = ti.Vector([c[k, 0], c[k, 1], c[k, 2]])
+        state[b].q = qq
+        state[b].v = ti.Vector([v[k, 0], v[k, 1], v[k, 2]])
+        state[b].L = L
+        state[b].w = wv
+        binfo[b].id = ids[k]
+        binfo[b].cls = cls[k]
+        binfo[b].alive = 1
+        binfo[b].count = count[k]
+        binfo[b].mass = mass[k]
+        binfo[b].inv_inertia = inv
+        log[b].impacts = 0
+        log[b].touching = 0
+        log[b].impulse_sum = 0.0
+        log[b].hit = -1
+
+
+@ti.kernel
+def overlap(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(), nb_j: ti.template(),
+            d: float) -> ti.types.vector(3, ti.i32):
+    """(pairs too close, first solid particle, its partner) for the placement check: a solid particle
+    closer than 0.9 d to a wall, dummy or another body's particle, or than 0.5 d to a fluid one."""
+    bad = 0
+    first = n
+    for i in range(n):
+        if info[i].kind == SOLID:
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                lim = 0.9 * d
+                if info[j].kind == FLUID:
+                    lim = 0.5 * d
+                if info[j].kind != SOLID or info[j].body != info[i].body:
+                    if (dyn[j].x - dyn[i].x).norm() < lim:
+                        bad += 1
+                        ti.atomic_min(first, i)
+    partner = -1
+    for i in range(n):
+        if i == first:
+            for k in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[k]
+                lim = 0.9 * d
+                if info[j].kind == FLUID:
+                    lim = 0.5 * d
+                if (info[j].kind != SOLID or info[j].body != info[i].body) and \
+                        (dyn[j].x - dyn[i].x).norm() < lim:
+                    ti.atomic_max(partner, j)
+    return ti.Vector([bad, first, partner])

@@ -1,0 +1,133 @@
+"""Gravel shapes: lattice clusters of solid particles, in units of the spacing d.
+
+The paper's four classes (Table 1) are clusters of 1, 8, 32 and 81 solid
+particles; the nominal diameter of a class is that of the sphere with the
+cluster's volume, D = (6 n / pi)^(1/3) d. Other shapes come from a list of
+offsets or from a watertight mesh (trimesh), whose interior lattice points
+are found by the generalized winding number (no extra dependency).
+
+Every shape is returned centred on its centroid, as offsets in metres.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+def _grid(half_integer: bool, reach: int) -> np.ndarray:
+    ax = np.arange(-reach, reach + 1, dtype=float)
+    if half_integer:
+        ax = ax[:-1] + 0.5
+    return np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _ball(half_integer: bool, r2: float) -> np.ndarray:
+    g = _grid(half_integer, 4)
+    return g[(g ** 2).sum(1) <= r2 + 1e-9]
+
+
+#: class name -> lattice offsets in units of d (Table 1 of the paper; shapes in PAPER.md)
+CLASSES = {
+    1: np.zeros((1, 3)),
+    8: _ball(True, 0.75),       # 2 x 2 x 2 cube
+    32: _ball(True, 2.75),      # half-integer lattice points with r^2 <= 11/4
+    81: _ball(False, 6.0),      # integer lattice points with r^2 <= 6
+}
+
+
+def nominal_diameter(count: int, d: float) -> float:
+    """Diameter of the sphere with the volume of ``count`` cubes of side d."""
+    return (6.0 * count / math.pi) ** (1.0 / 3.0) * d
+
+
+def centred(offsets) -> np.ndarray:
+    a = np.asarray(offsets, float).reshape(-1, 3)
+    return a - a.mean(axis=0)
+
+
+def class_offsets(cls: int, d: float) -> np.ndarray:
+    """Offsets (metres, centred) of gravel class ``cls`` (1, 8, 32 or 81 particles)."""
+    if cls not in CLASSES:
+        raise ConfigError(f"gravel class {cls!r}: allowed classes are {', '.join(map(str, CLASSES))} "
+                          "(solid particles per gravel, Table 1 of the paper)")
+    return centred(CLASSES[cls]) * d
+
+
+def _winding_number(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Generalized winding number of a closed triangle mesh at each point (1 inside, 0 outside).
+
+    Sum over triangles of the signed solid angle (Van Oosterom & Strackee 1983)
+    divided by 4 pi.
+    """
+    out = np.zeros(len(points))
+    for start in range(0, len(points), 256):
+        p = points[start:start + 256, None, None, :]
+        a, b, c = (triangles[None, :, k, :] - p[:, :, 0, :] for k in range(3))
+        la, lb, lc = (np.linalg.norm(v, axis=-1) for v in (a, b, c))
+        det = np.einsum("ptk,ptk->pt", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("ptk,ptk->pt", a, b) * lc + np.einsum("ptk,ptk->pt", b, c) * la
+               + np.einsum("ptk,ptk->pt", c, a) * lb)
+        out[start:start + 256] = 2.0 * np.arctan2(det, den).sum(axis=1) / (4 * math.pi)
+    return out
+
+
+def mesh_offsets(path_or_mesh, d: float, scale: float = 1.0) -> np.ndarray:
+    """Lattice points (spacing d) inside a watertight mesh, centred, in metres.
+
+    ``scale`` multiplies the mesh's coordinates (e.g. 0.001 for a mesh in mm).
+    Refuses a mesh that is not watertight or holds no lattice point.
+    """
+    import trimesh
+
+    mesh = path_or_mesh
+    name = "mesh"
+    if not isinstance(mesh, trimesh.Trimesh):
+        name = str(path_or_mesh)
+        if not Path(name).is_file():
+            raise ConfigError(f"gravel mesh {name}: no such file")
+        mesh = trimesh.load(name, force="mesh")
+    if not mesh.is_watertight:
+        raise ConfigError(f"gravel mesh {name}: not watertight ({len(mesh.faces)} faces, open edges); "
+                          "a solid needs a closed surface")
+    tri = np.asarray(mesh.triangles, float) * scale
+    lo, hi = tri.reshape(-1, 3).min(0), tri.reshape(-1, 3).max(0)
+    axes = [np.arange(math.floor(lo[k] / d) - 1, math.ceil(hi[k] / d) + 2) * d for k in range(3)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    inside = pts[np.abs(_winding_number(pts, tri)) > 0.5]
+    if len(inside) == 0:
+        raise ConfigError(f"gravel mesh {name}: no lattice point of spacing {d} m inside it "
+                          f"(extent {np.round(hi - lo, 6).tolist()} m); scale it up or refine d")
+    return centred(inside)
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """A uniformly random unit quaternion (w, x, y, z) (Shoemake 1992)."""
+    u1, u2, u3 = rng.random(3)
+    a, b = math.sqrt(1 - u1), math.sqrt(u1)
+    return np.array([a * math.sin(2 * math.pi * u2), a * math.cos(2 * math.pi * u2),
+                     b * math.sin(2 * math.pi * u3), b * math.cos(2 * math.pi * u3)])[[3, 0, 1, 2]]
+
+
+def quat_matrix(q) -> np.ndarray:
+    """Rotation matrix of the unit quaternion q = (w, x, y, z)."""
+    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def terminal_velocity(diameter: float, s: float, nu: float, g: float = 9.81,
+                      c1: float = 18.0, c2: float = 1.0) -> float:
+    r"""Settling velocity of a grain, Ferguson & Church (2004), J. Sed. Res. 74(6):
+
+    .. math:: w_s = \frac{R g D^2}{C_1 \nu + \sqrt{0.75\, C_2 R g D^3}}, \quad R = s - 1
+
+    with C1 = 18, C2 = 1.0 for natural (angular) grains; C2 = 0.4 for smooth spheres.
+    """
+    rg = (s - 1.0) * g
+    return rg * diameter ** 2 / (c1 * nu + math.sqrt(0.75 * c2 * rg * diameter ** 3))
