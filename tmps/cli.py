@@ -1,4 +1,4 @@
-"""``tmps`` command line: run, check, bench, scenes."""
+"""``tmps`` command line: run, check, scenes, render, report, bench, calibrate."""
 
 from __future__ import annotations
 
@@ -123,6 +123,12 @@ def cmd_bench(args) -> int:
     return bench.main(args)
 
 
+def cmd_calibrate(args) -> int:
+    from . import calibrate
+
+    return calibrate.restitution(args)
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="tmps", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -172,6 +178,16 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")
     p.add_argument("--quick", action="store_true", help="shorter runs (for a smoke check)")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("calibrate", help="calibrate a model parameter (results into BENCHMARKS.md)")
+    p.add_argument("what", choices=("restitution",), help="restitution: alpha_res of the wall repulsion")
+    p.add_argument("--alphas", default="0.3,0.5,0.7,1.0", help="alpha_res values to sweep (comma-separated)")
+    p.add_argument("--classes", default="1,8,32,81", help="gravel classes to drop (comma-separated)")
+    p.add_argument("--target", type=float, default=0.5, help="restitution coefficient to reach (the paper: 0.5)")
+    p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
+    p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the table to")
+    p.add_argument("--quick", action="store_true", help="release close to the bed (smoke check)")
+    p.set_defaults(func=cmd_calibrate)
     return ap
 
 

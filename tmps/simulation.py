@@ -116,8 +116,12 @@ class Simulation:
         self.dt = self.next_dt(self.last["vmax"])
         self.fluid_count = int(np.sum(layout.kind == Kind.FLUID))
         if layout.bodies:
-            self.add_bodies(layout.bodies)
-            self.check_placement()
+            try:
+                self.add_bodies(layout.bodies)
+                self.check_placement()
+            except Exception:
+                self.destroy()  # a refused placement frees its trees too
+                raise
 
     # ------------------------------------------------------------------ gravel
     @property

@@ -1,0 +1,217 @@
+"""Gravel: shapes, rigid-body motion, buoyancy, landing, contact, restitution, bad placements."""
+
+import math
+
+import numpy as np
+import pytest
+
+from helpers import make_cfg
+from tmps import gravel, scene
+from tmps.errors import ConfigError
+from tmps.io import checkpoint
+from tmps.simulation import BodySpec, Layout, Simulation
+
+
+# ----------------------------------------------------------------------------- shapes
+
+
+def test_classes_match_table_1():
+    d = 0.02
+    # Table 1 of the paper: 1, 8, 32, 81 particles -> 2.481, 4.963, 7.878, 10.74 cm (rounded there)
+    for cls, diam_cm in ((1, 2.481), (8, 4.963), (32, 7.878), (81, 10.74)):
+        off = gravel.class_offsets(cls, d)
+        assert len(off) == cls
+        assert abs(100 * gravel.nominal_diameter(len(off), d) - diam_cm) < 0.006
+        assert np.allclose(off.mean(0), 0.0, atol=1e-15)  # centred on the centroid
+        # on a lattice: all pair distances are whole multiples of sqrt(k) d, never below d
+        dist = np.linalg.norm(off[:, None] - off[None], axis=-1)[np.triu_indices(cls, 1)]
+        assert cls == 1 or dist.min() > 0.999 * d
+    # PAPER.md: the share-weighted (40/30/20/10 %) mean diameter is 5.13 cm
+    mean = sum(s * gravel.nominal_diameter(c, d) for c, s in zip((1, 8, 32, 81), (0.4, 0.3, 0.2, 0.1)))
+    assert abs(100 * mean - 5.13) < 0.01
+
+
+def test_mesh_voxelizes_and_open_mesh_is_refused():
+    import trimesh
+
+    d, r = 0.01, 0.035
+    off = gravel.mesh_offsets(trimesh.creation.icosphere(subdivisions=3, radius=r), d)
+    # lattice points inside a ball of radius 3.5 d: the count follows the volume to within
+    # the surface layer's share (a few tens of percent at this size; the exact count is 179)
+    assert abs(len(off) - 4 / 3 * math.pi * (r / d) ** 3) < 0.2 * 4 / 3 * math.pi * (r / d) ** 3
+    assert np.allclose(off.mean(0), 0.0, atol=1e-12)
+    box = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
+    box.faces = box.faces[:-1]  # one triangle missing: not watertight
+    with pytest.raises(ConfigError, match="not watertight"):
+        gravel.mesh_offsets(box, d)
+
+
+# ----------------------------------------------------------------------------- free rigid body
+
+
+def _free_body(spin, steps):
+    """An asymmetric 6-particle body in empty space, no gravity; returns (before, after) records."""
+    d = 0.01
+    cfg = make_cfg(physics={"gravity": [0, 0, 0]}, numerics={"spacing": d})
+    off = gravel.centred([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0]]) * d
+    spec = BodySpec(offsets=off, centre=(0.0, 0.0, 0.0), v=(0.1, 0.05, -0.02), w=spin)
+    lay = Layout(x=np.zeros((0, 3)), kind=np.zeros(0), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=[spec])
+    out = []
+    with Simulation(cfg, lay) as sim:
+        for k in (0, steps):
+            while sim.step < k:
+                sim.advance()
+            a = sim.particles.to_numpy(("x", "v", "id"))
+            o = np.argsort(a["id"])
+            b = sim.bodies.to_numpy()
+            m = sim.particle_mass_solid
+            out.append({"x": a["x"][o], "P": m * a["v"][o].sum(0), "L": b["state_L"][0],
+                        "ke": 0.5 * b["info_mass"][0] * b["state_v"][0] @ b["state_v"][0]
+                        + 0.5 * b["state_L"][0] @ b["state_w"][0]})
+    return out
+
+
+def test_free_flight_keeps_momentum_and_shape():
+    before, after = _free_body(spin=(3.0, 5.0, 1.0), steps=300)
+    # nothing acts on the body: P and L are the integrator's invariants, kept to round-off
+    assert np.allclose(after["P"], before["P"], rtol=1e-12, atol=1e-18)
+    assert np.allclose(after["L"], before["L"], rtol=1e-12, atol=1e-18)
+    # rigid: every pair distance is the same after 300 steps of translation and rotation
+    dist = lambda x: np.linalg.norm(x[:, None] - x[None], axis=-1)
+    assert np.abs(dist(after["x"]) - dist(before["x"])).max() < 1e-12
+    assert np.linalg.norm(after["x"].mean(0) - before["x"].mean(0)) > 0.02  # it did move (0.3 s x 0.11 m/s)
+
+
+def test_torque_free_spin_keeps_energy():
+    # an asymmetric top spinning off its principal axes tumbles; the midpoint rule on the
+    # rotation group keeps |L| exactly and the energy to O((w dt)^2): w dt = 6e-3 rad per step,
+    # so 1e-4 relative over 1000 steps (about one turn) is a loose bound
+    before, after = _free_body(spin=(3.0, 5.0, 1.0), steps=1000)
+    assert abs(after["ke"] / before["ke"] - 1.0) < 1e-4
+
+
+def test_checkpoint_keeps_bodies(tmp_path):
+    d = 0.01
+    cfg = make_cfg(physics={"gravity": [0, 0, 0]}, numerics={"spacing": d})
+    specs = [BodySpec(offsets=gravel.class_offsets(8, d), centre=(0, 0, 0), v=(0.1, 0, 0), w=(0, 0, 4.0)),
+             BodySpec(offsets=gravel.class_offsets(1, d), centre=(0.1, 0.1, 0), v=(0, 0.1, 0))]
+    lay = Layout(x=np.zeros((0, 3)), kind=np.zeros(0), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=specs)
+    with Simulation(cfg, lay) as a, Simulation(cfg, lay) as b:
+        for _ in range(20):
+            a.advance()
+        path = checkpoint.save(tmp_path, a, {}, keep=1)
+        b.restore(checkpoint.load(path))
+        for _ in range(20):
+            a.advance()
+            b.advance()
+        ta, tb = a.bodies.table(), b.bodies.table()
+        # the same arrays and the same arithmetic: identical to round-off
+        for key in ("c", "v", "w", "q"):
+            assert np.allclose(ta[key], tb[key], rtol=1e-12, atol=1e-15)
+        assert b.next_id == a.next_id
+
+
+# ----------------------------------------------------------------------------- gravel in water
+
+
+def _run(preset, overrides=(), every=5):
+    """Run gravel_drop; per recorded step the scene's measure() row plus the closest solid-wall
+    height (solid particle centre above the wall particle face plane, in d)."""
+    sc = scene.load("gravel_drop")
+    cfg = sc.config(preset, list(overrides))
+    lay = sc.build(cfg)
+    rows = []
+    with Simulation(cfg, lay) as sim:
+        c0 = sim.bodies.table()["c"].copy()
+        while sim.t < cfg.run.t_end - 1e-9:
+            sim.advance()
+            if sim.step % every == 0:
+                rows.append(sc.measure(sim))
+        tab = sim.bodies.table()
+        rec = {"rows": rows, "c0": c0, "c": tab["c"], "v": tab["v"], "d": sim.derived.d,
+               "impact": sc.module.first_impact(sim), "cfg": cfg,
+               "finite": bool(np.isfinite(sim.particles.to_numpy(("x",))["x"]).all())}
+    return rec
+
+
+def test_neutral_body_stays_put():
+    # rho_s = rho_l: gravity and buoyancy cancel; what is left is the resting water's own
+    # noise (v_rms ~ 5 % of sqrt(gH), see the hydrostatic tests). Bound: 0.2 d in 0.25 s,
+    # against the ~16 d that a body of rho_s = 2.65 falls from rest in that time
+    # (acceleration (s - 1) / (s + 1/2) g with the added mass of a sphere; measured drift 0.03 d)
+    r = _run("class8", [{"solid": {"density_ratio": 1.0}, "scene": {"release_height": 0.05},
+                         "run": {"t_end": 0.25}}])
+    assert np.linalg.norm(r["c"][0] - r["c0"][0]) < 0.2 * r["d"]
+
+
+@pytest.fixture(scope="module")
+def single_drop():
+    return _run("ci", [{"run": {"t_end": 0.33}}], every=1)
+
+
+def test_gravel_sinks_lands_and_rests(single_drop):
+    r = single_drop
+    gaps = np.array([row["gap0"] for row in r["rows"]])
+    # it sank from 3 d clearance onto the bed ...
+    assert gaps[0] > 2.5 and gaps[-20:].max() < 0.2
+    # ... without a solid particle centre ever passing the wall face (clearance -0.5 d = the
+    # centre on the face; the repulsion keeps it near 0, the guard at -0.5 d at worst)
+    assert gaps.min() > -0.5
+    # and at rest: the end speed is the repulsion's micro-rebound, a few g dt = 0.01 m/s,
+    # far below the 0.27 m/s it hit the bed with
+    assert np.linalg.norm(r["v"][0]) < 0.03
+
+
+def test_restitution_at_the_calibrated_alpha(single_drop):
+    imp = single_drop["impact"]
+    assert imp["impacted"]
+    # the issue's bound: e = 0.5 +- 0.1 at the calibrated default alpha_res (ci preset)
+    assert abs(imp["restitution"] - 0.5) < 0.1, imp
+
+
+def test_stacked_gravels_never_share_space():
+    r = _run("stack", every=1)
+    gaps = [row["min_pair_gap"] for row in r["rows"]]
+    assert min(gaps) < 1.1  # they did meet: particles of the two came to touching distance (d)
+    # contact at < d stops the approach within the step; a step moves a particle at most
+    # C d = 0.2 d (Courant 0.2), so pairs stay >= 0.8 d apart; 0.7 d leaves room for rotation
+    assert min(gaps) > 0.7
+
+
+def test_hard_drop_from_half_a_metre_stays_finite_and_above_the_bed():
+    # an 81-particle gravel hits 6 cm of water and the bed at about 3 m/s (sqrt(2 g 0.5))
+    r = _run("hard", every=2)
+    assert r["finite"]
+    assert r["impact"]["impacted"] or min(row["impacts0"] for row in r["rows"][-1:]) >= 1
+    assert min(row["gap0"] for row in r["rows"]) > -0.5  # no particle centre behind the bed face
+    assert r["c"][0][2] > 0  # the gravel ends above the bed
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+def _layout_with(bodies, lo=(-0.1, -0.1, -0.1), hi=(0.1, 0.1, 0.1), walls=True):
+    d = 0.01
+    x = np.array([[0.0, 0.0, -0.05]]) if walls else np.zeros((0, 3))
+    kind = np.ones(len(x), np.int32)
+    return Layout(x=x, kind=kind, normal=np.tile([0, 0, 1.0], (len(x), 1)), lo=lo, hi=hi, bodies=bodies), d
+
+
+def test_overlapping_gravels_are_refused():
+    off = gravel.class_offsets(8, 0.01)
+    lay, d = _layout_with([BodySpec(off, (0, 0, 0)), BodySpec(off, (0.005, 0, 0))])
+    cfg = make_cfg(numerics={"spacing": d})
+    with pytest.raises(ConfigError, match="gravel 0 overlaps gravel 1|gravel 1 overlaps gravel 0"):
+        Simulation(cfg, lay)
+
+
+def test_gravel_in_a_wall_is_refused():
+    lay, d = _layout_with([BodySpec(gravel.class_offsets(1, 0.01), (0, 0, -0.047))])
+    with pytest.raises(ConfigError, match="overlaps a wall particle"):
+        Simulation(make_cfg(numerics={"spacing": d}), lay)
+
+
+def test_gravel_outside_the_domain_is_refused():
+    lay, d = _layout_with([BodySpec(gravel.class_offsets(81, 0.01), (0, 0, 0.09))])
+    with pytest.raises(ConfigError, match=r"gravel 0 \(class 81.*outside the domain box"):
+        Simulation(make_cfg(numerics={"spacing": d}), lay)
