@@ -215,3 +215,29 @@ def test_gravel_outside_the_domain_is_refused():
     lay, d = _layout_with([BodySpec(gravel.class_offsets(81, 0.01), (0, 0, 0.09))])
     with pytest.raises(ConfigError, match=r"gravel 0 \(class 81.*outside the domain box"):
         Simulation(make_cfg(numerics={"spacing": d}), lay)
+
+
+def test_outflow_deletes_gravel_with_its_particles_and_compacts():
+    d = 0.01
+    cfg = make_cfg(physics={"gravity": [0, 0, 0]}, numerics={"spacing": d})
+    # two gravels moving along +x, one water block; the outflow plane at x = 0.05
+    specs = [BodySpec(offsets=gravel.class_offsets(8, d), centre=(0.04, 0, 0), v=(1.0, 0, 0)),
+             BodySpec(offsets=gravel.class_offsets(32, d), centre=(-0.1, 0, 0), v=(0.0, 0, 0))]
+    water = (np.arange(10)[:, None] * np.array([d, 0, 0]) + np.array([0.0, 0.2, 0.0]))
+    lay = Layout(x=water, kind=np.zeros(10), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=specs)
+    with Simulation(cfg, lay) as sim:
+        n0 = sim.particles.n
+        ids_before = set(sim.particles.to_numpy(("id",))["id"].tolist())
+        for _ in range(20):  # 20 ms at 1 m/s: gravel 0's centre passes x = 0.05
+            sim.advance()
+        out = sim.remove_past(0, 0.05)
+        a = sim.particles.to_numpy(("id", "kind", "body", "x"))
+        # accounting closes exactly: the 4 water particles at x > 0.05 (x = 0.06 .. 0.09) and
+        # gravel 0 with its 8 solid particles are gone, nothing else
+        assert out == {"water": 4, "solid": 8, "bodies": 1}
+        assert sim.particles.n == n0 - 12
+        assert set(a["id"].tolist()) <= ids_before and len(set(a["id"].tolist())) == sim.particles.n
+        assert (a["body"][a["kind"] == 3] == 1).all() and (a["kind"] == 3).sum() == 32
+        assert sim.bodies.table()["id"].tolist() == [1]
+        sim.advance()  # and the step runs on the compacted arrays
+        assert np.isfinite(sim.particles.to_numpy(("x",))["x"]).all()

@@ -406,6 +406,30 @@ def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
 
 
 @ti.kernel
+def flag_outflow(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
+                 binfo: ti.template(), axis: ti.i32, x_out: float, keep: ti.template()) -> ti.types.vector(3, ti.i32):
+    """Outflow: a water particle or a gravel centre past ``x_out`` along ``axis`` is deleted (a gravel
+    with all its solid particles). Sets ``keep`` and returns (water, solid particles, bodies) removed."""
+    gone = 0
+    for b in range(nbodies):
+        if binfo[b].alive == 1 and state[b].c[axis] > x_out:
+            binfo[b].alive = 0
+            gone += 1
+    water = 0
+    solid = 0
+    for i in range(n):
+        k = 1
+        if info[i].kind == FLUID and dyn[i].x[axis] > x_out:
+            k = 0
+            water += 1
+        if info[i].kind == SOLID and binfo[info[i].body].alive == 0:
+            k = 0
+            solid += 1
+        keep[i] = k
+    return ti.Vector([water, solid, gone])
+
+
+@ti.kernel
 def set_bodies(start: ti.i32, m: ti.i32, c: ti.types.ndarray(), q: ti.types.ndarray(), v: ti.types.ndarray(),
                w: ti.types.ndarray(), ids: ti.types.ndarray(), cls: ti.types.ndarray(),
                count: ti.types.ndarray(), mass: ti.types.ndarray(), inv_inertia: ti.types.ndarray(),

@@ -81,7 +81,7 @@ class Solid:
     """Gravel: rigid clusters of solid particles (the paper's section 2(1)-(2))."""
 
     density_ratio: float = param(2.65, "", 0.1, 20.0, doc="rho_s / rho_l of the solid particles")
-    repulsion: float = param(0.6, "", 0.0, 20.0,
+    repulsion: float = param(0.55, "", 0.0, 20.0,
                              doc="alpha_res of the wall repulsion, eqs. 11-12 (calibrated: tmps calibrate "
                                  "restitution; the paper's 2.4 is for its own contact reading)")
     contact_distance: float = param(1.0, "d", 0.5, 2.0,

@@ -160,6 +160,16 @@ class Simulation:
         self.next_id += len(x)
         return slots
 
+    def remove_past(self, axis: int, x_out: float) -> dict:
+        """Outflow: delete the water particles and the gravels (centre) past ``x_out`` along ``axis``,
+        compacting the arrays; returns the counts removed. Wall and dummy particles stay."""
+        p, b = self.particles, self.bodies
+        water, solid, gone = (int(v) for v in bodies_mod.flag_outflow(p.n, b.used, p.dyn, p.info, b.state, b.info,
+                                                                      axis, x_out, p.keep))
+        removed = p.compact() if water + solid else 0
+        assert removed == water + solid
+        return {"water": water, "solid": solid, "bodies": gone}
+
     def check_placement(self) -> None:
         """Refuse gravel placed into a wall, another gravel or (closer than d/2) the water."""
         p, d = self.particles, self.derived.d

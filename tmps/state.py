@@ -24,6 +24,8 @@ from enum import IntEnum
 import numpy as np
 import taichi as ti
 
+from .scan import block_count, exclusive_scan
+
 
 class Kind(IntEnum):
     """Particle kinds, as written to the ``kind`` point array of the VTU files."""
@@ -63,6 +65,12 @@ class Particles:
         self.rank = ti.field(ti.i32)       # rank inside its cell at the last sort
         fb.dense(ti.i, self.capacity).place(self.dyn, self.info, self.dyn_sorted, self.info_sorted)
         fb.dense(ti.i, self.capacity).place(self.nd, self.surface, self.phat, self.acc, self.dv, self.cell, self.rank)
+        self.keep = ti.field(ti.i32)       # compaction: 1 keeps the particle
+        self.slot = ti.field(ti.i32)       # compaction: exclusive scan of keep
+        self.slot_sums = ti.field(ti.i32)
+        fb.dense(ti.i, self.capacity).place(self.keep)
+        fb.dense(ti.i, self.capacity + 1).place(self.slot)
+        fb.dense(ti.i, block_count(self.capacity) + 1).place(self.slot_sums)
         self._tree = fb.finalize()
         self.n = 0
 
@@ -112,6 +120,19 @@ class Particles:
                 np.ascontiguousarray(z3 if offset is None else offset, np.float64), self.dyn, self.info)
         self.n += m
 
+    def compact(self) -> int:
+        """Drop the particles whose ``keep`` flag is 0, keeping the order of the rest; returns the
+        number removed. Stable ids travel with the particles."""
+        n = self.n
+        if n == 0:
+            return 0
+        exclusive_scan(self.keep, n, self.slot, self.slot_sums)
+        kept = int(self.slot[n])
+        if kept < n:
+            _compact(n, self.keep, self.slot, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
+            self.n = kept
+        return n - kept
+
     def to_numpy(self, names=("x", "v", "p", "id", "kind", "normal", "nd")) -> dict[str, np.ndarray]:
         """Live particles' arrays by name (``x v p`` dynamic, ``id kind normal body offset`` static,
         ``nd surface`` work)."""
@@ -148,6 +169,18 @@ def _append(start: ti.i32, m: ti.i32, x: ti.types.ndarray(), v: ti.types.ndarray
         info[i].kind = kind[k]
         info[i].id = ids[k]
         info[i].body = body[k]
+
+
+@ti.kernel
+def _compact(n: ti.i32, keep: ti.template(), slot: ti.template(), dyn: ti.template(), info: ti.template(),
+             dyn_sorted: ti.template(), info_sorted: ti.template()):
+    for i in range(n):
+        if keep[i] == 1:
+            dyn_sorted[slot[i]] = dyn[i]
+            info_sorted[slot[i]] = info[i]
+    for i in range(slot[n]):
+        dyn[i] = dyn_sorted[i]
+        info[i] = info_sorted[i]
 
 
 @ti.kernel
