@@ -224,7 +224,8 @@ def test_outflow_deletes_gravel_with_its_particles_and_compacts():
     specs = [BodySpec(offsets=gravel.class_offsets(8, d), centre=(0.04, 0, 0), v=(1.0, 0, 0)),
              BodySpec(offsets=gravel.class_offsets(32, d), centre=(-0.1, 0, 0), v=(0.0, 0, 0))]
     water = (np.arange(10)[:, None] * np.array([d, 0, 0]) + np.array([0.0, 0.2, 0.0]))
-    lay = Layout(x=water, kind=np.zeros(10), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=specs)
+    lay = Layout(x=water, kind=np.zeros(10), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=specs,
+                 spare_particles=8, spare_bodies=1)
     with Simulation(cfg, lay) as sim:
         n0 = sim.particles.n
         ids_before = set(sim.particles.to_numpy(("id",))["id"].tolist())
@@ -241,3 +242,9 @@ def test_outflow_deletes_gravel_with_its_particles_and_compacts():
         assert sim.bodies.table()["id"].tolist() == [1]
         sim.advance()  # and the step runs on the compacted arrays
         assert np.isfinite(sim.particles.to_numpy(("x",))["x"]).all()
+        # a gravel fed in at run time (the channel's feeder) gets a new id and its particles
+        sim.add_bodies([BodySpec(offsets=gravel.class_offsets(8, d), centre=(0.3, 0.3, 0), v=(0, 0, -1.0))])
+        sim.advance()
+        tab = sim.bodies.table()
+        assert tab["id"].tolist() == [1, 2] and (sim.particles.to_numpy(("kind",))["kind"] == 3).sum() == 40
+        assert abs(tab["c"][1][2] + 0.001) < 1e-12  # it moved with its own velocity: 1 m/s for 1 ms
