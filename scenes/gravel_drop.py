@@ -163,8 +163,8 @@ def first_impact(sim) -> dict:
 
 
 def summarize(series, cfg, layout) -> dict:
-    s, d = cfg.scene, cfg.numerics.spacing
-    t, w = series["t"], series["w0"]
+    s = cfg.scene
+    w = series["w0"]
     impacts = series["impacts0"]
     before = impacts == 0
     if (~before).any():
