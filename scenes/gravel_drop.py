@@ -114,7 +114,7 @@ def build(cfg) -> Layout:
         centre = np.array([0.5 * side + k * s.offset_x * d, 0.5 * side, z_low + 0.5 * d - off[:, 2].min()])
         low = centre + off[np.argmin(off[:, 2])]
         centre += np.round(low / d - 0.5) * d + 0.5 * d - low
-        bodies.append(BodySpec(offsets=off, centre=tuple(centre), cls=len(off) if not s.mesh else 0))
+        bodies.append(BodySpec(offsets=off, centre=tuple(centre)))  # class: its particle count
         z_low = centre[2] + off[:, 2].max() + 0.5 * d + s.stack_gap
     for spec in bodies:
         x, kind, normal = geometry.carve(x, kind, normal, spec.positions(), 0.5 * d)

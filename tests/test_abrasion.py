@@ -37,11 +37,7 @@ def _hit(impulses, cls=8):
         bodies.log.hit[k] = centre
         bodies.log.impulse[k] = J
     bodies.used = len(impulses)
-    abrasion.wear(bodies.used, bed.slots, bed.id_range, parts.info, bodies.info, bodies.log, bed.x, bed.wear,
-                  bed.dwear, bed.impacts, bed.wear_class, bed.class_impulse, bed.class_impacts, bed.column_of,
-                  2.0, 3.1 * D, D)
-    abrasion.move_columns(parts.n, bed.slots, bed.id_range, parts.dyn, parts.info, bed.x, bed.normal, bed.dwear,
-                          bed.column_of)
+    bed.apply(parts, bodies, 2.0, 3.1 * D, D)
     out = bed.to_numpy()
     out["particles"] = parts.to_numpy(("x",))["x"]
     out["x_start"], out["surf"], out["centre"] = x, surf, centre

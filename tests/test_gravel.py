@@ -85,7 +85,7 @@ def test_free_flight_keeps_momentum_and_shape():
 def test_torque_free_spin_keeps_energy():
     # an asymmetric top spinning off its principal axes tumbles; the midpoint rule on the
     # rotation group keeps |L| exactly and the energy to O((w dt)^2): w dt = 6e-3 rad per step,
-    # so 1e-4 relative over 1000 steps (about one turn) is a loose bound
+    # so 1e-4 relative over 1000 steps (about one turn) is a loose bound (measured: 2.6e-8)
     before, after = _free_body(spin=(3.0, 5.0, 1.0), steps=1000)
     assert abs(after["ke"] / before["ke"] - 1.0) < 1e-4
 
@@ -138,7 +138,7 @@ def test_neutral_body_stays_put():
     # rho_s = rho_l: gravity and buoyancy cancel; what is left is the resting water's own
     # noise (v_rms ~ 5 % of sqrt(gH), see the hydrostatic tests). Bound: 0.2 d in 0.25 s,
     # against the ~16 d that a body of rho_s = 2.65 falls from rest in that time
-    # (acceleration (s - 1) / (s + 1/2) g with the added mass of a sphere; measured drift 0.03 d)
+    # (acceleration (s - 1) / (s + 1/2) g with the added mass of a sphere; measured drift 0.027 d)
     r = _run("class8", [{"solid": {"density_ratio": 1.0}, "scene": {"release_height": 0.05},
                          "run": {"t_end": 0.25}}])
     assert np.linalg.norm(r["c"][0] - r["c0"][0]) < 0.2 * r["d"]
@@ -158,7 +158,7 @@ def test_gravel_sinks_lands_and_rests(single_drop):
     # centre on the face; the repulsion keeps it near 0, the guard at -0.5 d at worst)
     assert gaps.min() > -0.5
     # and at rest: the end speed is the repulsion's micro-rebound, a few g dt = 0.01 m/s,
-    # far below the 0.27 m/s it hit the bed with
+    # far below the 0.27 m/s it hit the bed with (measured: 0.0096 m/s)
     assert np.linalg.norm(r["v"][0]) < 0.03
 
 

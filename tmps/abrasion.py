@@ -37,15 +37,11 @@ NCLASS = len(CLASS_NAMES)
 
 @ti.func
 def class_index(cls):
-    k = 4
-    if cls == 1:
-        k = 0
-    elif cls == 8:
-        k = 1
-    elif cls == 32:
-        k = 2
-    elif cls == 81:
-        k = 3
+    """Column of gravel class ``cls`` in the per-class arrays (:data:`CLASS_INDEX`, else "other")."""
+    k = NCLASS - 1
+    for c, idx in ti.static(CLASS_INDEX.items()):
+        if cls == c:
+            k = idx
     return k
 
 
@@ -87,6 +83,14 @@ class Bed:
             self.surface_id.from_numpy(np.asarray(surface_ids, np.int32))
         self.column_of.from_numpy(np.asarray(column_of_id, np.int32))
 
+    def apply(self, particles, bodies, alpha_abr: float, r_abr: float, d: float) -> None:
+        """This step's impacts (the bodies' repulsion log) wear the bed; the columns follow."""
+        wear(bodies.used, self.slots, self.id_range, particles.info, bodies.info, bodies.log, self.x, self.wear,
+             self.dwear, self.impacts, self.wear_class, self.class_impulse, self.class_impacts, self.column_of,
+             alpha_abr, r_abr, d)
+        move_columns(particles.n, self.slots, self.id_range, particles.dyn, particles.info, self.x, self.normal,
+                     self.dwear, self.column_of)
+
     def to_numpy(self) -> dict[str, np.ndarray]:
         return {"x": self.x.to_numpy(), "x0": self.x0.to_numpy(), "normal": self.normal.to_numpy(),
                 "wear": self.wear.to_numpy(), "impacts": self.impacts.to_numpy(),
@@ -115,13 +119,18 @@ def columns(x: np.ndarray, kind: np.ndarray, normal: np.ndarray, erodible: np.nd
 
     surf = np.nonzero(erodible & (kind == Kind.WALL))[0]
     slot = np.full(len(x), -1, np.int32)
-    solid_wall = np.nonzero((kind == Kind.WALL) | (kind == Kind.DUMMY))[0]
-    for s_k, i in enumerate(surf):
-        r = x[solid_wall] - x[i]
-        depth = -(r @ normal[i])
-        side = np.linalg.norm(r + depth[:, None] * normal[i], axis=1)
-        member = solid_wall[(depth > -0.01 * d) & (side < 0.5 * d)]
-        slot[member[slot[member] < 0]] = s_k
+    walls = np.nonzero((kind == Kind.WALL) | (kind == Kind.DUMMY))[0]
+    xw = x[walls]
+    for start in range(0, len(surf), 16):  # 16 surface particles against all walls at a time
+        s = surf[start:start + 16]
+        r = xw[None, :, :] - x[s][:, None, :]
+        depth = -np.einsum("swk,sk->sw", r, normal[s])
+        side2 = np.einsum("swk,swk->sw", r, r) - depth * depth
+        member = (depth > -0.01 * d) & (side2 < 0.25 * d * d)
+        has = member.any(axis=0)
+        first = start + np.argmax(member, axis=0)  # the first surface particle that claims it
+        take = has & (slot[walls] < 0)
+        slot[walls[take]] = first[take]
     return surf, slot
 
 

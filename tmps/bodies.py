@@ -66,6 +66,7 @@ is pushed back out along the mean normal and loses its velocity into the wall.
 import numpy as np
 import taichi as ti
 
+from .mps.operators import nearest_face
 from .state import Kind
 
 FLUID = int(Kind.FLUID)
@@ -75,6 +76,7 @@ SOLID = int(Kind.SOLID)
 
 STATE = ("c", "q", "v", "L", "w")
 NOT_YET = -1e30  # u_out before the gravel has separated from the wall
+NO_HIT = (1 << 63) - 1  # work.hit_key when no wall particle is touched
 INFO = ("id", "cls", "alive", "count", "mass", "inv_inertia")
 LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit")
 
@@ -88,11 +90,11 @@ def body_types():
     # impacts: contact events (approach after no contact); touching: in contact this step;
     # t_first, u_in, zeta: time, normal velocity and normal of the first impact; u_out: the normal
     # velocity at separation (the first step after it out of contact); impulse: M |dv| of this step's repulsion;
-    # hit: the touched wall particle nearest the centroid this step (-1: none)
+    # hit: the touched wall particle nearest the centroid this step (-1: none; ties: the lower index)
     log = ti.types.struct(impacts=ti.i32, touching=ti.i32, t_first=float, u_in=float, u_out=float,
                           zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32)
     work = ti.types.struct(dp=vec3, dl=vec3, normal=vec3, contacts=ti.i32, pairs=ti.i32, push=float,
-                           push_dir=vec3, hit_d=float)
+                           push_dir=vec3, hit_key=ti.i64)
     return state, info, log, work
 
 
@@ -225,6 +227,21 @@ def rigid_position(state, info, i):
 # ----------------------------------------------------------------------------- stages
 
 
+@ti.func
+def gravel_pair(dyn, info, i, j, dist):
+    """(v_n, e) of solid particle i and j of another body closer than ``dist``: e the unit vector
+    from i to j, v_n > 0 when they approach; v_n = 0 for any other pair."""
+    vn = 0.0
+    e = ti.Vector([0.0, 0.0, 0.0])
+    if info[j].kind == SOLID and info[j].body != info[i].body:
+        rij = dyn[j].x - dyn[i].x
+        r = rij.norm()
+        if 0.0 < r < dist:
+            e = rij / r
+            vn = ti.max(0.0, (dyn[i].v - dyn[j].v).dot(e))
+    return vn, e
+
+
 @ti.kernel
 def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
             nb_j: ti.template(), binfo: ti.template(), work: ti.template(), dist: float,
@@ -235,33 +252,21 @@ def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(),
         work[b].pairs = 0
     for i in range(n):
         if info[i].kind == SOLID:
-            a = info[i].body
-            xi, vi = dyn[i].x, dyn[i].v
             for k in range(nb_start[i], nb_start[i + 1]):
-                j = nb_j[k]
-                if info[j].kind == SOLID and info[j].body != a:
-                    rij = dyn[j].x - xi
-                    r = rij.norm()
-                    if 0.0 < r < dist and (vi - dyn[j].v).dot(rij) > 0.0:
-                        work[a].pairs += 1
+                vn, _ = gravel_pair(dyn, info, i, nb_j[k], dist)
+                if vn > 0.0:
+                    work[info[i].body].pairs += 1
     for i in range(n):
-        d = ti.Vector([0.0, 0.0, 0.0])
+        dvi = ti.Vector([0.0, 0.0, 0.0])
         if info[i].kind == SOLID:
             a = info[i].body
-            xi, vi = dyn[i].x, dyn[i].v
             for k in range(nb_start[i], nb_start[i + 1]):
                 j = nb_j[k]
-                if info[j].kind == SOLID and info[j].body != a:
-                    rij = dyn[j].x - xi
-                    r = rij.norm()
-                    if 0.0 < r < dist:
-                        e = rij / r
-                        vn = (vi - dyn[j].v).dot(e)
-                        if vn > 0.0:
-                            ma, mb = binfo[a].mass, binfo[info[j].body].mass
-                            mu = ma * mb / (ma + mb)
-                            d -= (1.0 + restitution) * mu / m_p * vn / work[a].pairs * e
-        dv[i] = d
+                vn, e = gravel_pair(dyn, info, i, j, dist)
+                if vn > 0.0:
+                    ma, mb = binfo[a].mass, binfo[info[j].body].mass
+                    dvi -= (1.0 + restitution) * ma * mb / (ma + mb) / m_p * vn / work[a].pairs * e
+        dv[i] = dvi
     for i in range(n):
         if info[i].kind == SOLID:
             dyn[i].v += dv[i]
@@ -296,8 +301,7 @@ def repel(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
     for b in range(nbodies):
         work[b].normal = ti.Vector([0.0, 0.0, 0.0])
         work[b].contacts = 0
-        work[b].hit_d = 1e30
-        log[b].hit = -1
+        work[b].hit_key = ti.i64(NO_HIT)
         log[b].impulse = 0.0
     for i in range(n):
         if info[i].kind == SOLID:
@@ -308,17 +312,13 @@ def repel(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
                 if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
                     work[b].normal += info[j].normal
                     work[b].contacts += 1
-                    ti.atomic_min(work[b].hit_d, (dyn[j].x - state[b].c).norm())
-    for i in range(n):  # the touched wall particle nearest the centroid (ties: any)
-        if info[i].kind == SOLID:
-            b = info[i].body
-            xi = rigid_position(state, info, i)
-            for k in range(nb_start[i], nb_start[i + 1]):
-                j = nb_j[k]
-                if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
-                    if (dyn[j].x - state[b].c).norm() == work[b].hit_d:
-                        log[b].hit = j
+                    # the touched wall particle nearest the centroid: distance (in d / 2^16) | index
+                    r = ti.cast((dyn[j].x - state[b].c).norm() / d * 65536.0, ti.i64)
+                    ti.atomic_min(work[b].hit_key, (r << 32) | ti.cast(j, ti.i64))
     for b in range(nbodies):
+        log[b].hit = -1
+        if work[b].hit_key != ti.i64(NO_HIT):
+            log[b].hit = ti.cast(work[b].hit_key & ti.i64(0xFFFFFFFF), ti.i32)
         if binfo[b].alive == 1:
             touching = 0
             if work[b].contacts > 0 and work[b].normal.norm() > 0.0:
@@ -373,18 +373,7 @@ def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
     for i in range(n):
         if info[i].kind == SOLID:
             b = info[i].body
-            xi = dyn[i].x
-            hmin = 0.5 * d
-            nrm = ti.Vector([0.0, 0.0, 0.0])
-            for k in range(nb_start[i], nb_start[i + 1]):
-                j = nb_j[k]
-                if info[j].kind == WALL or info[j].kind == DUMMY:
-                    rij = xi - dyn[j].x
-                    if rij.norm() < 1.5 * d:
-                        h = rij.dot(info[j].normal)
-                        if h < hmin:
-                            hmin = h
-                            nrm = info[j].normal
+            hmin, nrm = nearest_face(dyn, info, nb_start, nb_j, i, d)
             if hmin < 0.5 * d:
                 ti.atomic_max(work[b].push, 0.5 * d - hmin)
                 work[b].push_dir += (0.5 * d - hmin) * nrm
@@ -431,24 +420,22 @@ def flag_outflow(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.templa
 
 @ti.kernel
 def set_bodies(start: ti.i32, m: ti.i32, c: ti.types.ndarray(), q: ti.types.ndarray(), v: ti.types.ndarray(),
-               w: ti.types.ndarray(), ids: ti.types.ndarray(), cls: ti.types.ndarray(),
+               L: ti.types.ndarray(), ids: ti.types.ndarray(), cls: ti.types.ndarray(),
                count: ti.types.ndarray(), mass: ti.types.ndarray(), inv_inertia: ti.types.ndarray(),
                state: ti.template(), binfo: ti.template(), log: ti.template()):
-    """Write bodies start .. start+m-1 (angular momentum from the given angular velocity)."""
+    """Write bodies start .. start+m-1 (q unit, L the world angular momentum)."""
     for k in range(m):
         b = start + k
-        qq = ti.Vector([q[k, 0], q[k, 1], q[k, 2], q[k, 3]]).normalized()
         inv = ti.Matrix.zero(float, 3, 3)
         for r, s in ti.static(ti.ndrange(3, 3)):
             inv[r, s] = inv_inertia[k, r, s]
-        wv = ti.Vector([w[k, 0], w[k, 1], w[k, 2]])
-        R = quat_mat(qq)
-        L = R @ inv.inverse() @ R.transpose() @ wv
+        qq = ti.Vector([q[k, 0], q[k, 1], q[k, 2], q[k, 3]])
+        Lk = ti.Vector([L[k, 0], L[k, 1], L[k, 2]])
         state[b].c = ti.Vector([c[k, 0], c[k, 1], c[k, 2]])
         state[b].q = qq
         state[b].v = ti.Vector([v[k, 0], v[k, 1], v[k, 2]])
-        state[b].L = L
-        state[b].w = wv
+        state[b].L = Lk
+        state[b].w = omega(qq, inv, Lk)
         binfo[b].id = ids[k]
         binfo[b].cls = cls[k]
         binfo[b].alive = 1

@@ -36,10 +36,12 @@ def drop(cls: int, alpha: float, quick: bool = False) -> dict:
         rec = sc.module.first_impact(sim)
         while sim.t < cfg.run.t_end - 1e-9:
             sim.advance()
+            if sim.bodies.log.impacts[0] == 0:  # one scalar read per step until the first impact
+                sink = max(sink, -float(sim.bodies.state.v[0][2]))
+                continue
             rec = sc.module.first_impact(sim)
-            if rec["impacted"]:
+            if rec["impacted"]:  # ... and the whole record only until it has separated
                 break
-            sink = max(sink, -float(sim.bodies.table()["v"][0, 2]))
         steps = sim.step
     diam = layout.extra["diameter"]
     ws = gravel.terminal_velocity(diam, cfg.solid.density_ratio, cfg.fluid.viscosity,

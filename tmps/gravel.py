@@ -105,14 +105,6 @@ def mesh_offsets(path_or_mesh, d: float, scale: float = 1.0) -> np.ndarray:
     return centred(inside)
 
 
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    """A uniformly random unit quaternion (w, x, y, z) (Shoemake 1992)."""
-    u1, u2, u3 = rng.random(3)
-    a, b = math.sqrt(1 - u1), math.sqrt(u1)
-    return np.array([a * math.sin(2 * math.pi * u2), a * math.cos(2 * math.pi * u2),
-                     b * math.sin(2 * math.pi * u3), b * math.cos(2 * math.pi * u3)])[[3, 0, 1, 2]]
-
-
 def quat_matrix(q) -> np.ndarray:
     """Rotation matrix of the unit quaternion q = (w, x, y, z)."""
     w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)

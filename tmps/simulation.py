@@ -140,7 +140,11 @@ class Simulation:
         props = [bodies_mod.body_properties(spec.offsets, d, rho_s) for spec in specs]
         slots = np.arange(b.used, b.used + m)
         arr = lambda key: np.array([np.asarray(getattr(s, key), float) for s in specs]).reshape(m, -1)
-        bodies_mod.set_bodies(b.used, m, arr("centre"), arr("q"), arr("v"), arr("w"),
+        q = arr("q") / np.linalg.norm(arr("q"), axis=1, keepdims=True)
+        # world angular momentum L = R I_b R^T w of the given angular velocity
+        L = np.array([quat_matrix(qk) @ p[1] @ quat_matrix(qk).T @ np.asarray(s.w, float)
+                      for qk, p, s in zip(q, props, specs)]).reshape(m, 3)
+        bodies_mod.set_bodies(b.used, m, arr("centre"), q, arr("v"), L,
                               np.arange(b.next_id, b.next_id + m, dtype=np.int32),
                               np.array([s.cls for s in specs], np.int32),
                               np.array([len(s.offsets) for s in specs], np.int32),

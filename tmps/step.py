@@ -10,6 +10,7 @@ import taichi as ti
 from . import bodies as rigid
 from .errors import StabilityError
 from .mps import operators as ops
+from .state import Kind
 
 f64x3 = ti.types.vector(3, ti.f64)
 
@@ -96,7 +97,7 @@ def advance(sim, timers: dict | None = None) -> dict:
 
 def _worst(sim, what: str) -> str:
     a = sim.particles.to_numpy(("x", "v", "id", "kind"))
-    fluid = (a["kind"] == 0) | (a["kind"] == 3)  # the moving kinds
+    fluid = (a["kind"] == Kind.FLUID) | (a["kind"] == Kind.SOLID)  # the moving kinds
     if what == "nan":
         bad = fluid & ~(np.isfinite(a["x"]).all(1) & np.isfinite(a["v"]).all(1))
     else:

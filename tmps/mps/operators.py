@@ -140,6 +140,25 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
             dyn[i].x += dt * dv[i]
 
 
+@ti.func
+def nearest_face(dyn, info, nb_start, nb_j, i, d):
+    """(h, n) of the wall or dummy particle j within 1.5 d of particle i with the smallest height
+    h = (x_i - x_j) . n_j along its normal; (d/2, 0) when none is lower than d/2."""
+    xi = dyn[i].x
+    hmin = 0.5 * d
+    nrm = ti.Vector([0.0, 0.0, 0.0])
+    for k in range(nb_start[i], nb_start[i + 1]):
+        j = nb_j[k]
+        if info[j].kind == WALL or info[j].kind == DUMMY:
+            rij = xi - dyn[j].x
+            if rij.norm() < 1.5 * d:
+                h = rij.dot(info[j].normal)
+                if h < hmin:
+                    hmin = h
+                    nrm = info[j].normal
+    return hmin, nrm
+
+
 @ti.kernel
 def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
                  nb_j: ti.template(), d: float, restitution: float):
@@ -156,18 +175,7 @@ def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: t
     """
     for i in range(n):
         if info[i].kind == FLUID:
-            xi = dyn[i].x
-            hmin = 0.5 * d
-            nrm = ti.Vector([0.0, 0.0, 0.0])
-            for k in range(nb_start[i], nb_start[i + 1]):
-                j = nb_j[k]
-                if info[j].kind != FLUID:
-                    rij = xi - dyn[j].x
-                    if rij.norm() < 1.5 * d:
-                        h = rij.dot(info[j].normal)
-                        if h < hmin:
-                            hmin = h
-                            nrm = info[j].normal
+            hmin, nrm = nearest_face(dyn, info, nb_start, nb_j, i, d)
             if hmin < 0.5 * d:
                 dyn[i].x += (0.5 * d - hmin) * nrm
                 vn = dyn[i].v.dot(nrm)
