@@ -23,7 +23,7 @@ settling velocity of the Ferguson & Church (2004) drag law for the class's
 nominal diameter, as a measured gap.
 
 Run time on 2 CPU cores: ``ci`` (class 1, d = 1 cm, 0.3 s) about 20 s; ``fine``
-(class 1 at d = 5 mm) a few minutes;
+(class 1 at d = 5 mm) not timed yet, estimated a few minutes;
 ``class81`` about a minute; ``hard`` (an 81-particle gravel from 0.5 m
 through 6 cm of water, d = 2 cm) about a minute.
 """
