@@ -39,7 +39,7 @@ NCLASS = len(CLASS_NAMES)
 def class_index(cls):
     """Column of gravel class ``cls`` in the per-class arrays (:data:`CLASS_INDEX`, else "other")."""
     k = NCLASS - 1
-    for c, idx in ti.static(CLASS_INDEX.items()):
+    for c, idx in ti.static(tuple(CLASS_INDEX.items())):
         if cls == c:
             k = idx
     return k
