@@ -12,7 +12,11 @@ starts ``release_height`` above the bed; gravels of a stack are released
 one above the other, ``stack_gap`` apart, so they fall onto each other.
 Particles sit on the fluid lattice; the water is carved where the gravel is.
 
-Series: per gravel k: centre z ``zK``, vertical velocity ``wK``, lowest
+With ``erodible`` (the default) the floor wears under the impacts
+(eqs. 13-14): the run leaves ``bed/`` (state and meshes) and the report
+the bed's wear map and section.
+
+Series: per gravel k: centre ``xK``, ``yK``, ``zK``, vertical velocity ``wK``, lowest
 clearance ``gapK`` (lowest particle centre above the bed face, minus d/2:
 0 when its cube sits on the bed), contact flag ``touchK`` and impact count
 ``impactsK``; ``min_pair_gap``: the closest approach of particles of two
@@ -25,7 +29,10 @@ nominal diameter, as a measured gap.
 Run time on 2 CPU cores: ``ci`` (class 1, d = 1 cm, 0.3 s) about 20 s; ``fine``
 (class 1 at d = 5 mm) not timed yet, estimated a few minutes;
 ``class81`` about a minute; ``hard`` (an 81-particle gravel from 0.5 m
-through 6 cm of water, d = 2 cm) about a minute.
+through 6 cm of water, d = 2 cm) about a minute. ``hard`` keeps its bed
+fixed: its 3 m/s impact carries an impulse of about 8 kg m/s, which eq. 13
+at the paper's alpha_abr = 2.0 turns into 16 d of wear in one impact, deeper
+than the box (the run would stop with "the bed wore through the domain box").
 """
 
 from dataclasses import dataclass
@@ -53,6 +60,7 @@ class Params:
     stack: int = param(1, "", 1, 4, doc="gravels released one above the other")
     stack_gap: float = param(0.03, "m", 0.0, 10.0, doc="clearance between stacked gravels at release")
     offset_x: float = param(0.0, "d", -10.0, 10.0, doc="horizontal offset of each stacked gravel from the one below")
+    erodible: bool = param(True, doc="the tank floor wears under impacts (eqs. 13-14, section abrasion)")
 
 
 DEFAULTS = {"output": {"interval": 0.05, "series_interval": 0.002},
@@ -71,7 +79,7 @@ PRESETS = {
                         "offset_x": 1.0, "width_diameters": 4.0}, "run": {"t_end": 0.5}},
     "hard": {"numerics": {"spacing": 0.02},
              "scene": {"cls": 81, "depth": 0.06, "release_height": 0.5, "width_diameters": 4.0,
-                       "freeboard": 0.3}, "run": {"t_end": 0.55}},
+                       "freeboard": 0.3, "erodible": False}, "run": {"t_end": 0.55}},
 }
 
 
@@ -120,7 +128,9 @@ def build(cfg) -> Layout:
         x, kind, normal = geometry.carve(x, kind, normal, spec.positions(), 0.5 * d)
     m = 4 * d
     top = max(wall_h, z_low + 0.1) + m
+    floor = (kind == Kind.WALL) & (normal[:, 2] == 1.0)  # the floor's top layer; corners lean sideways
     return Layout(x=x, kind=kind, normal=normal, bodies=bodies, lo=(-m, -m, -m), hi=(side + m, side + m, top),
+                  erodible=floor if s.erodible else None,
                   extra={"side": side, "diameter": diam, "top": top_of_stack})
 
 
@@ -138,6 +148,8 @@ def measure(sim) -> dict:
     xs, bs = a["x"][solid], a["body"][solid]
     for k in range(len(tab["id"])):
         mine = bs == tab["slot"][k]
+        row[f"x{k}"] = float(tab["c"][k, 0])
+        row[f"y{k}"] = float(tab["c"][k, 1])
         row[f"z{k}"] = float(tab["c"][k, 2])
         row[f"w{k}"] = float(tab["v"][k, 2])
         row[f"gap{k}"] = float(xs[mine, 2].min() - 0.5 * d) / d
@@ -214,6 +226,6 @@ def report(run_dir, series, meta) -> list[str]:
     s = meta.get("summary", {})
     lines = ["## Gravel drop", "", "![clearance and velocity](drop.png)", ""]
     if "restitution" in s:
-        lines += [f"First impact: u_in = {s['u_in']:.3f} m/s, u_out = {s['u_out']:.3f} m/s, "
+        lines += ["", f"First impact: u_in = {s['u_in']:.3f} m/s, u_out = {s['u_out']:.3f} m/s, "
                   f"restitution e = {s['restitution']:.3f} at alpha_res = {s['alpha_res']:g}.", ""]
     return lines

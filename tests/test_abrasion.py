@@ -4,14 +4,16 @@ import numpy as np
 import pytest
 
 from tmps import abrasion
-from tmps.bodies import Bodies
-from tmps.state import Kind, Particles
+from tmps.state import Kind
+
+from helpers import make_cfg
+from tmps.simulation import Layout, Simulation
 
 D = 0.01
 M = 11  # an 11 x 11 surface, one wall and one dummy layer beneath
 
 
-def _bed():
+def _bed_layout():
     ax = (np.arange(M) - M // 2) * D
     gx, gy = np.meshgrid(ax, ax, indexing="ij")
     top = np.stack([gx.ravel(), gy.ravel(), np.full(M * M, -0.5 * D)], 1)
@@ -19,30 +21,32 @@ def _bed():
     x = np.concatenate([top, below])
     kind = np.concatenate([np.full(M * M, Kind.WALL), np.full(M * M, Kind.DUMMY)]).astype(np.int32)
     normal = np.tile([0.0, 0.0, 1.0], (len(x), 1))
-    surf, slot = abrasion.columns(x, kind, normal, np.arange(len(x)) < M * M, D)
-    return x, kind, normal, surf, slot
+    return Layout(x=x, kind=kind, normal=normal, lo=(-0.1, -0.1, -0.1), hi=(0.1, 0.1, 0.1),
+                  erodible=np.arange(len(x)) < M * M, spare_bodies=4)
 
 
 def _hit(impulses, cls=8):
     """One step of impacts: gravel k hits surface particle ``centre`` with impulse impulses[k]."""
-    x, kind, normal, surf, slot = _bed()
-    parts = Particles(len(x))
-    parts.load(x, kind, normal=normal)
-    bed = abrasion.Bed(surf, x[surf], normal[surf], slot)
-    bodies = Bodies(len(impulses))
+    lay = _bed_layout()
+    x = lay.x.copy()
     centre = (M * M) // 2
-    for k, J in enumerate(impulses):
-        bodies.info.alive[k] = 1
-        bodies.info.cls[k] = cls
-        bodies.log.hit[k] = centre
-        bodies.log.impulse[k] = J
-    bodies.used = len(impulses)
-    bed.apply(parts, bodies, 2.0, 3.1 * D, D)
-    out = bed.to_numpy()
-    out["particles"] = parts.to_numpy(("x",))["x"]
-    out["x_start"], out["surf"], out["centre"] = x, surf, centre
-    for obj in (bed, bodies, parts):
-        obj.destroy()
+    with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
+        parts, bodies, bed = sim.particles, sim.bodies, sim.bed
+        ids = parts.to_numpy(("id",))["id"]
+        for k, J in enumerate(impulses):
+            bodies.info.alive[k] = 1
+            bodies.info.cls[k] = cls
+            bodies.log.hit[k] = int(np.nonzero(ids == centre)[0][0])  # the hit particle's array index
+            bodies.log.impulse[k] = J
+        bodies.used = len(impulses)
+        ab = sim.cfg.abrasion
+        bed.apply(parts, bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        out = bed.to_numpy()
+        a = parts.to_numpy(("x", "id", "normal"))
+        order = np.argsort(a["id"])
+        out["particles"], out["normals"] = a["x"][order], a["normal"][order]
+        out["members"] = bed.members.to_numpy()[:bed.slots]
+    out["x_start"], out["centre"] = x, centre
     return out
 
 
@@ -80,9 +84,151 @@ def test_columns_move_together_and_keep_their_spacing():
     out = _hit([0.05])
     x0, x1 = out["x_start"], out["particles"]
     n = M * M
+    # every column is the surface particle and the dummy beneath it
+    assert np.all(out["members"] == 2)
     # each column (surface particle and the dummy beneath) moved down by its slot's wear ...
     assert np.allclose(x0[:n, 2] - x1[:n, 2], out["wear"], rtol=1e-12, atol=1e-18)
     assert np.allclose(x0[n:, 2] - x1[n:, 2], out["wear"], rtol=1e-12, atol=1e-18)
     # ... so the layer spacing is still exactly d and nothing moved sideways
     assert np.allclose(x1[:n, 2] - x1[n:, 2], D, rtol=0, atol=1e-15)
     assert np.array_equal(x0[:, :2], x1[:, :2])
+
+
+def test_normals_follow_the_worn_surface():
+    out = _hit([0.05])
+    n, c = out["normal"], out["centre"]
+    east = c + M  # the slot one spacing in +x of the impact
+    # the crater's floor faces up, its flanks lean toward the centre, all normals stay unit
+    assert n[c] == pytest.approx([0, 0, 1], abs=1e-9)
+    assert n[east][0] < -1e-3 and abs(n[east][1]) < 1e-9
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
+    # every member of the column takes the slot's normal (the repulsion and the guard push along the bed)
+    assert np.allclose(out["normals"][east + M * M], n[east], atol=1e-12)
+
+
+def test_frame_fit_is_exact_for_a_planar_wear():
+    # a wear growing linearly in x and y tilts the surface x0 - w n0 into a plane of normal
+    # (n0 + grad w) / |.|: the least-squares fit reproduces it to round-off, edges and corners included
+    lay = _bed_layout()
+    with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
+        bed = sim.bed
+        x0 = bed.x0.to_numpy()[:bed.slots]
+        g = np.array([0.03, -0.02, 0.0])
+        w = 1e-4 + x0 @ g
+        bed.wear.from_numpy(w)
+        abrasion.reframe(bed.slots, bed.x0, bed.n0, bed.normal, bed.wear, bed.partners, bed.npartners,
+                         sim.cfg.abrasion.frame_radius * D)
+        n = bed.normal.to_numpy()[:bed.slots]
+    expect = (np.array([0, 0, 1.0]) + g) / np.linalg.norm([0, 0, 1.0] + g)
+    assert np.allclose(n, expect, rtol=0, atol=1e-12)
+
+
+def test_stream_of_impacts_keeps_the_bed_valid():
+    # the hard case: 3000 impacts on one spot (jittered over the 3 x 3 slots around it, as a stream of
+    # single-particle gravel would land) dig a crater many spacings deep; the bed mesh keeps every
+    # triangle facing up and of finite area, and no column member passes through the one below it
+    from tmps.io import bedmesh
+
+    lay = _bed_layout()
+    rng = np.random.default_rng(7)
+    centre = (M * M) // 2
+    spots = centre + np.array([-M - 1, -M, -M + 1, -1, 0, 1, M - 1, M, M + 1])
+    with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
+        parts, bodies, bed, ab = sim.particles, sim.bodies, sim.bed, sim.cfg.abrasion
+        ids = parts.to_numpy(("id",))["id"]
+        index = np.argsort(ids)  # particle id -> array index (nothing reorders here)
+        bodies.info.alive[0] = 1
+        bodies.info.cls[0] = 1
+        bodies.used = 1
+        for k in range(3000):
+            bodies.log.hit[0] = int(index[spots[rng.integers(len(spots))]])
+            bodies.log.impulse[0] = 4e-3 * rng.uniform(0.5, 1.5)  # peak 0.008 d per impact
+            bed.apply(parts, bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        state = bed.to_numpy()
+        x = parts.to_numpy(("x", "id"))
+        x = x["x"][np.argsort(x["id"])]
+    n = M * M
+    assert state["wear"].max() > 8 * D  # a crater deeper than 8 spacings (measured 9.1 d)
+    f = bedmesh.oriented_faces(state["uv"], state["x0"], state["n0"])
+    q = bedmesh.quality(state["x"], f, state["n0"])
+    assert q["flipped"] == 0 and q["degenerate"] == 0 and q["triangles"] == 2 * (M - 1) ** 2
+    # each dummy stays exactly d below its surface particle, straight beneath it
+    assert np.allclose(x[:n] - x[n:], [0, 0, D], rtol=0, atol=1e-12)
+    assert np.all(np.isfinite(state["normal"])) and np.all(state["normal"][:, 2] > 0)
+
+
+def test_bed_survives_checkpoint_and_restore(tmp_path):
+    from tmps.io import checkpoint
+
+    lay = _bed_layout()
+    cfg = make_cfg(numerics={"spacing": D})
+    with Simulation(cfg, lay) as sim:
+        ids = sim.particles.to_numpy(("id",))["id"]
+        sim.bodies.info.alive[0] = 1
+        sim.bodies.info.cls[0] = 32
+        sim.bodies.log.hit[0] = int(np.nonzero(ids == (M * M) // 2 + 3)[0][0])
+        sim.bodies.log.impulse[0] = 0.05
+        sim.bodies.used = 1
+        ab = cfg.abrasion
+        sim.bed.apply(sim.particles, sim.bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        sim.bodies.used = 0
+        before = sim.bed.to_numpy()
+        path = checkpoint.save(tmp_path, sim, {}, keep=1)
+    with Simulation(cfg, _bed_layout()) as sim:
+        sim.restore(checkpoint.load(path))
+        after = sim.bed.to_numpy()
+        normals = sim.particles.to_numpy(("normal", "id"))
+    # the wear, its frame and the per-class books come back exactly (a file round trip of the arrays)
+    for key in ("x", "x0", "n0", "normal", "wear", "wear_class", "impacts", "class_impulse", "class_impacts"):
+        assert np.array_equal(before[key], after[key]), key
+    # and the particles' normals (the worn frame) with them
+    k = np.nonzero(normals["id"] == (M * M) // 2 + 4)[0][0]
+    assert np.array_equal(normals["normal"][k], after["normal"][(M * M) // 2 + 4])
+
+
+def test_wearing_through_the_box_stops_the_run():
+    from tmps.errors import StabilityError
+    from tmps.step import _bed_guard
+
+    lay = _bed_layout()  # the box ends 0.085 m = 8.5 d below the bed's dummies
+    with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
+        ids = sim.particles.to_numpy(("id",))["id"]
+        sim.bodies.info.alive[0] = 1
+        sim.bodies.info.cls[0] = 81
+        sim.bodies.log.hit[0] = int(np.nonzero(ids == (M * M) // 2)[0][0])
+        ab = sim.cfg.abrasion
+        # 4 kg m/s -> 2.0 x 4 x d = 8 d: still inside; a second impact passes the box
+        sim.bodies.log.impulse[0] = 4.0
+        sim.bodies.used = 1
+        sim.bed.apply(sim.particles, sim.bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        _bed_guard(sim)
+        sim.bed.apply(sim.particles, sim.bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        with pytest.raises(StabilityError, match=r"bed wore through the domain box.*abrasion.alpha"):
+            _bed_guard(sim)
+
+
+def test_concave_channel_bed_has_whole_columns_along_its_normals():
+    from tmps import geometry
+
+    d, width, dip, dip_w = 0.02, 0.3, 0.04, 0.24
+    x, kind, normal, top, uv = geometry.channel_bed((0.0, 0.2), width, d, dip=dip, dip_width=dip_w)
+    wx, wk, wn = geometry.side_walls((0.0, 0.2), width, (-0.1, 0.1), d)
+    lay = Layout(x=np.concatenate([x, wx]), kind=np.concatenate([kind, wk]), normal=np.concatenate([normal, wn]),
+                 lo=(-0.1, -0.1, -0.2), hi=(0.3, 0.4, 0.2), erodible=np.concatenate([top, np.zeros(len(wx), bool)]),
+                 bed_uv=uv)
+    with Simulation(make_cfg(numerics={"spacing": d}), lay) as sim:
+        b = sim.bed.to_numpy()
+    # every slot owns its wall particle and both dummies beneath it along its tilted normal, and
+    # nothing of the side walls (the claim is along each slot's own normal, within d/2 sideways)
+    assert np.all(b["members"] == 3)
+    # the surface is the parabola d/2 below the face, deepest at the centre, flat outside the dip
+    y = b["x0"][:, 1] + 0.5 * d * b["n0"][:, 1]  # back on the face along the normal
+    face = b["x0"][:, 2] + 0.5 * d * b["n0"][:, 2]
+    assert np.allclose(face, -geometry.section_depth(y, width, dip, dip_w), atol=1e-12)
+    # normals: unit, up, leaning toward the centre line on the dip's flanks, vertical outside it
+    n = b["n0"]
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0) and np.all(n[:, 2] > 0)
+    off = b["x0"][:, 1] - 0.5 * width
+    flank = (np.abs(off) > d) & (np.abs(off) < 0.5 * dip_w)
+    assert np.all(np.sign(n[flank, 1]) == -np.sign(off[flank]))
+    assert np.allclose(n[np.abs(off) > 0.5 * dip_w + d], [0, 0, 1])

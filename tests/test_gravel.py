@@ -130,6 +130,7 @@ def _run(preset, overrides=(), every=5):
         tab = sim.bodies.table()
         rec = {"rows": rows, "c0": c0, "c": tab["c"], "v": tab["v"], "d": sim.derived.d,
                "impact": sc.module.first_impact(sim), "cfg": cfg,
+               "bed": sim.bed.to_numpy() if sim.bed is not None else None,
                "finite": bool(np.isfinite(sim.particles.to_numpy(("x",))["x"]).all())}
     return rec
 
@@ -167,6 +168,30 @@ def test_restitution_at_the_calibrated_alpha(single_drop):
     assert imp["impacted"]
     # the bound: e = 0.5 +- 0.1 at the calibrated default alpha_res (ci preset)
     assert abs(imp["restitution"] - 0.5) < 0.1, imp
+
+
+def test_drop_wears_the_bed_under_the_impact(single_drop, tmp_path):
+    import trimesh
+
+    from tmps.abrasion import CLASS_INDEX, CLASS_NAMES
+    from tmps.io import bedmesh
+
+    r, d = single_drop, single_drop["d"]
+    bed = r["bed"]
+    first = next(row for row in r["rows"] if row["touch0"])
+    # the bed mesh as written: its deepest vertex lies under the gravel's centre at the first
+    # contact (within half a spacing: the wear peaks at the touched wall particle nearest the centroid)
+    ply = bedmesh.write(tmp_path / "bed", bed, CLASS_NAMES, ("ply",))[0]
+    mesh = trimesh.load(ply, process=False)
+    low = mesh.vertices[np.argmin(mesh.vertices[:, 2])]
+    assert np.hypot(low[0] - first["x0"], low[1] - first["y0"]) <= 0.5 * d + 1e-12
+    # it wore by eq. 13: the peak is alpha_abr d times the largest single-impact impulse or more
+    # (several impacts at one spot add up) and all of it is booked to class 1; every impact is at least
+    # one step of repulsion on the bed (measured: one each, 5 impacts)
+    k = CLASS_INDEX[1]
+    assert bed["wear"].max() > 0 and bed["class_impacts"][k] >= r["rows"][-1]["impacts0"] >= 1
+    assert np.allclose(bed["wear_class"][:, k], bed["wear"], rtol=1e-12)
+    assert bed["wear"].max() <= r["cfg"].abrasion.alpha * bed["class_impulse"][k] * d * (1 + 1e-12)
 
 
 def test_stacked_gravels_never_share_space():

@@ -17,9 +17,24 @@ bed), and every surface particle j within :math:`r_{eabr}` = 3.1 d of it by
    \Delta z_j = \Delta z_i\, \exp\!\left(-\frac{(r_{ij}/d)^2}{2}\right), \quad r_{ij} \le r_{eabr} \qquad (14)
 
 measured between the surface particles' positions. A slot's whole column
-moves down along the slot's normal by its wear, so the wall never thins
-and the layers keep their spacing. ``alpha_abr`` absorbs the units of
-eq. 13 (the paper's 2.0 compresses 20 h of abrasion into 10 s).
+moves down along the slot's initial normal n0 by its wear, so the wall
+never thins and the layers keep their spacing. ``alpha_abr`` absorbs the
+units of eq. 13 (the paper's 2.0 compresses 20 h of abrasion into 10 s).
+
+The local frame follows the worn surface x0 - w n0: its normal is
+
+.. math::
+   n = \frac{n_0 + \nabla_t w}{|n_0 + \nabla_t w|}
+
+with the tangential gradient of the wear w fitted by least squares over the
+slots within ``frame_radius`` (exact for a linear w, and at the bed's edge);
+every member of the column takes it, so the repulsion and the wall guard
+push along the worn surface.
+
+A column is the slot's surface wall particle and every wall or dummy
+particle below it along n0 (deeper than d/2, within d/2 sideways), found
+through the neighbour list (so it reaches max(re) + skin deep: the default
+wall of one wall and two dummy layers is 2 d deep).
 
 The wear of every slot is also booked per gravel class (index
 :data:`CLASS_INDEX`, other shapes under ``other``), with the impulse and
@@ -28,6 +43,10 @@ the impact count per class.
 
 import numpy as np
 import taichi as ti
+
+from .state import Kind
+
+WALL, DUMMY = int(Kind.WALL), int(Kind.DUMMY)
 
 #: gravel class (solid particles) -> column of the per-class arrays; anything else -> "other"
 CLASS_INDEX = {1: 0, 8: 1, 32: 2, 81: 3}
@@ -45,62 +64,130 @@ def class_index(cls):
     return k
 
 
+
+#: most slots within the wear footprint of one slot (29 on a square lattice at 3.1 d)
+MAX_PARTNERS = 64
+NO_CLAIM = (1 << 63) - 1  # no surface particle lies above this wall particle
+
+
 class Bed:
     """The erodible bed of one simulation, in its own SNode tree.
 
-    ``surface_ids``: stable ids of the surface wall particles (one slot each);
-    ``column_ids``: for every particle id of a column member (surface included),
-    its slot (-1: not erodible); ``x``, ``normal``: the slots' positions and
-    outward normals at the start.
+    ``surface_ids``: stable ids of the erodible surface wall particles (one slot each);
+    ``id_range``: ids below it may belong to a column (the scene's initial particles);
+    ``uv``: integer lattice coordinates of the slots in the bed's surface, for the mesh.
+    Positions, normals and columns are gathered from ``particles`` by :meth:`attach`.
     """
 
-    def __init__(self, surface_ids: np.ndarray, x: np.ndarray, normal: np.ndarray, column_of_id: np.ndarray):
+    def __init__(self, surface_ids: np.ndarray, id_range: int, uv: np.ndarray):
         self.slots = len(surface_ids)
-        self.id_range = len(column_of_id)
+        self.id_range = int(id_range)
+        self.uv = np.asarray(uv, np.int64).reshape(self.slots, 2)
         fb = ti.FieldsBuilder()
         vec3 = ti.types.vector(3, float)
-        self.x = vec3.field()
-        self.x0 = vec3.field()
-        self.normal = vec3.field()
+        self.x, self.x0, self.n0, self.normal = (vec3.field() for _ in range(4))
         self.wear = ti.field(float)
         self.dwear = ti.field(float)
         self.impacts = ti.field(ti.i32)
+        self.members = ti.field(ti.i32)         # column length, surface particle included
+        self.room = ti.field(float)             # wear that takes the column's deepest member to the box
+        self.npartners = ti.field(ti.i32)
+        self.partners = ti.field(ti.i32)        # slots within r_eabr (itself included)
         self.wear_class = ti.field(float)
         self.class_impulse = ti.field(float)   # sum of impulses per class (kg m/s)
         self.class_impacts = ti.field(ti.i32)  # impacts per class
         self.column_of = ti.field(ti.i32)
         self.surface_id = ti.field(ti.i32)
-        fb.dense(ti.i, max(1, self.slots)).place(self.x, self.x0, self.normal, self.wear, self.dwear,
-                                                 self.impacts, self.surface_id)
-        fb.dense(ti.ij, (max(1, self.slots), NCLASS)).place(self.wear_class)
+        s = max(1, self.slots)
+        fb.dense(ti.i, s).place(self.x, self.x0, self.n0, self.normal, self.wear, self.dwear, self.impacts,
+                                self.members, self.room, self.npartners, self.surface_id)
+        fb.dense(ti.ij, (s, MAX_PARTNERS)).place(self.partners)
+        fb.dense(ti.ij, (s, NCLASS)).place(self.wear_class)
         fb.dense(ti.i, NCLASS).place(self.class_impulse, self.class_impacts)
         fb.dense(ti.i, max(1, self.id_range)).place(self.column_of)
         self._tree = fb.finalize()
+        col = np.full(max(1, self.id_range), -1, np.int32)
         if self.slots:
-            self.x.from_numpy(np.asarray(x, float))
-            self.x0.from_numpy(np.asarray(x, float))
-            self.normal.from_numpy(np.asarray(normal, float))
-            self.surface_id.from_numpy(np.asarray(surface_ids, np.int32))
-        self.column_of.from_numpy(np.asarray(column_of_id, np.int32))
+            ids = np.asarray(surface_ids, np.int64)
+            if ids.min() < 0 or ids.max() >= self.id_range:
+                raise ValueError("bed: surface ids outside the scene's particle ids")
+            col[ids] = np.arange(self.slots, dtype=np.int32)
+            self.surface_id.from_numpy(ids.astype(np.int32))
+        self.column_of.from_numpy(col)
 
-    def apply(self, particles, bodies, alpha_abr: float, r_abr: float, d: float) -> None:
-        """This step's impacts (the bodies' repulsion log) wear the bed; the columns follow."""
-        wear(bodies.used, self.slots, self.id_range, particles.info, bodies.info, bodies.log, self.x, self.wear,
-             self.dwear, self.impacts, self.wear_class, self.class_impulse, self.class_impacts, self.column_of,
-             alpha_abr, r_abr, d)
-        move_columns(particles.n, self.slots, self.id_range, particles.dyn, particles.info, self.x, self.normal,
-                     self.dwear, self.column_of)
+    def attach(self, particles, neighbors, radius: float, d: float) -> None:
+        """Gather the slots' positions and normals, claim the columns and list each slot's partners
+        within ``radius`` (the wear footprint), from the particles and a fresh neighbour list."""
+        self.npartners.fill(0)
+        self.members.fill(0)
+        fb = ti.FieldsBuilder()
+        claim = ti.field(ti.i64)
+        fb.dense(ti.i, max(1, self.id_range)).place(claim)
+        tree = fb.finalize()
+        claim.from_numpy(np.full(max(1, self.id_range), NO_CLAIM, np.int64))
+        gather(particles.n, self.id_range, particles.dyn, particles.info, neighbors.start, neighbors.j,
+               self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal, self.partners,
+               self.npartners, self.members, claim, radius, d)
+        most = int(self.npartners.to_numpy()[:self.slots].max(initial=0))
+        if most > MAX_PARTNERS:
+            raise ValueError(f"bed: a slot has {most} surface particles within {radius / d:.2f} d, more than "
+                             f"{MAX_PARTNERS}: is the erodible surface more than one layer thick?")
+        tree.destroy()
+
+    def set_room(self, lo, hi, d: float) -> None:
+        """How far each column may wear before its deepest member leaves the box [lo, hi]: the distance
+        from the slot along -n0 to the box, less the column's depth (members - 1) d."""
+        x, n0 = self.x0.to_numpy()[:self.slots], self.n0.to_numpy()[:self.slots]
+        members = self.members.to_numpy()[:self.slots]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(-n0 < 0, (np.asarray(lo) - x) / -n0, np.where(-n0 > 0, (np.asarray(hi) - x) / -n0, np.inf))
+        room = t.min(axis=1) - (members - 1) * d
+        full = np.zeros(max(1, self.slots))
+        full[:self.slots] = room
+        self.room.from_numpy(full)
+
+    def worn_through(self) -> tuple[int, float]:
+        """(slot, wear - room) of the column worn furthest past its room (-1 when none is)."""
+        if not self.slots:
+            return -1, 0.0
+        over = self.wear.to_numpy()[:self.slots] - self.room.to_numpy()[:self.slots]
+        k = int(np.argmax(over))
+        return (k, float(over[k])) if over[k] > 0 else (-1, 0.0)
+
+    def apply(self, particles, bodies, alpha_abr: float, r_abr: float, frame_radius: float, d: float) -> int:
+        """This step's impacts (the bodies' repulsion log) wear the bed, the frames follow the worn
+        surface, the columns move; returns the number of impacts on the bed."""
+        hits = int(wear(bodies.used, self.id_range, particles.info, bodies.info, bodies.log, self.x, self.wear,
+                        self.dwear, self.impacts, self.wear_class, self.class_impulse, self.class_impacts,
+                        self.column_of, self.partners, self.npartners, alpha_abr, r_abr, d))
+        if hits:
+            reframe(self.slots, self.x0, self.n0, self.normal, self.wear, self.partners, self.npartners,
+                    frame_radius)
+            move_columns(particles.n, self.slots, self.id_range, particles.dyn, particles.info, self.x, self.n0,
+                         self.normal, self.dwear, self.column_of)
+        return hits
+
+    STATE = ("x", "x0", "n0", "normal", "wear", "impacts", "members", "wear_class", "class_impulse",
+             "class_impacts", "surface_id")
 
     def to_numpy(self) -> dict[str, np.ndarray]:
-        return {"x": self.x.to_numpy(), "x0": self.x0.to_numpy(), "normal": self.normal.to_numpy(),
-                "wear": self.wear.to_numpy(), "impacts": self.impacts.to_numpy(),
-                "wear_class": self.wear_class.to_numpy(), "class_impulse": self.class_impulse.to_numpy(),
-                "class_impacts": self.class_impacts.to_numpy(), "surface_id": self.surface_id.to_numpy()}
+        """The bed's state by name (slots first), plus ``uv``."""
+        out = {}
+        for name in self.STATE:
+            a = getattr(self, name).to_numpy()
+            out[name] = a if name.startswith("class_") else a[:self.slots]
+        out["uv"] = self.uv
+        return out
 
     def load(self, a: dict) -> None:
-        for name in ("x", "x0", "normal", "wear", "impacts", "wear_class", "class_impulse", "class_impacts",
-                     "surface_id"):
-            getattr(self, name).from_numpy(a[name])
+        """Restore the state :meth:`to_numpy` gave (after :meth:`attach`; partners and columns are
+        geometry, found again)."""
+        for name in ("x", "x0", "n0", "normal", "wear", "impacts", "wear_class"):
+            full = getattr(self, name).to_numpy()
+            full[:self.slots] = a[name]
+            getattr(self, name).from_numpy(full)
+        self.class_impulse.from_numpy(a["class_impulse"])
+        self.class_impacts.from_numpy(a["class_impacts"])
 
     def destroy(self) -> None:
         if self._tree is not None:
@@ -108,38 +195,109 @@ class Bed:
             self._tree = None
 
 
-def columns(x: np.ndarray, kind: np.ndarray, normal: np.ndarray, erodible: np.ndarray, d: float):
-    """Slots and columns of an erodible bed from a scene's particles (numpy).
+def bed_summary(bed: dict, d: float) -> dict:
+    """run.json's account of a bed state (:meth:`Bed.to_numpy`): worn volume (sum of wear times the
+    slot area d^2), deepest point, impacts, and per gravel class its impacts, impulse and wear share."""
+    from .io.bedmesh import oriented_faces, quality
 
-    ``erodible``: mask of the wall particles (kind WALL) that form the erodible surface.
-    Every wall or dummy particle that lies behind a surface particle along its normal (within
-    d/2 sideways) joins that column. Returns (surface indices, column slot per particle, -1 elsewhere).
-    """
-    from .state import Kind
+    wear_ = np.asarray(bed["wear"], float)
+    if len(wear_) == 0:
+        return {"slots": 0}
+    vol = float(wear_.sum() * d * d)
+    k = int(np.argmax(wear_))
+    per_class = {}
+    for c, name in enumerate(CLASS_NAMES):
+        n = int(bed["class_impacts"][c])
+        v = float(np.asarray(bed["wear_class"])[:, c].sum() * d * d)
+        if n or v:
+            per_class[name] = {"impacts": n, "impulse_sum": float(bed["class_impulse"][c]),
+                               "mean_impulse": float(bed["class_impulse"][c]) / n if n else 0.0,
+                               "worn_volume": v, "wear_share": v / vol if vol > 0 else 0.0}
+    f = oriented_faces(bed["uv"], np.asarray(bed["x0"], float), np.asarray(bed["n0"], float))
+    return {"slots": len(wear_), "worn_volume": vol, "max_wear": float(wear_[k]), "max_wear_d": float(wear_[k] / d),
+            "max_wear_at": np.asarray(bed["x0"])[k].tolist(), "impacts": int(np.sum(bed["impacts"])),
+            "classes": per_class, "mesh": quality(np.asarray(bed["x"], float), f, np.asarray(bed["n0"], float))}
 
-    surf = np.nonzero(erodible & (kind == Kind.WALL))[0]
-    slot = np.full(len(x), -1, np.int32)
-    walls = np.nonzero((kind == Kind.WALL) | (kind == Kind.DUMMY))[0]
-    xw = x[walls]
-    for start in range(0, len(surf), 16):  # 16 surface particles against all walls at a time
-        s = surf[start:start + 16]
-        r = xw[None, :, :] - x[s][:, None, :]
-        depth = -np.einsum("swk,sk->sw", r, normal[s])
-        side2 = np.einsum("swk,swk->sw", r, r) - depth * depth
-        member = (depth > -0.01 * d) & (side2 < 0.25 * d * d)
-        has = member.any(axis=0)
-        first = start + np.argmax(member, axis=0)  # the first surface particle that claims it
-        take = has & (slot[walls] < 0)
-        slot[walls[take]] = first[take]
-    return surf, slot
+
+def lattice_uv(x: np.ndarray, normal: np.ndarray, d: float) -> np.ndarray:
+    """Integer surface coordinates of bed slots on a plane lattice: positions projected on the plane
+    normal to the mean normal, in spacings. Slots of a curved bed need the scene's own ``bed_uv``."""
+    n = np.asarray(normal, float).mean(axis=0)
+    n /= np.linalg.norm(n)
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    rel = np.asarray(x, float) - np.asarray(x, float).min(axis=0)
+    uv = np.round(np.stack([rel @ e1, rel @ e2], 1) / d).astype(np.int64)
+    return uv - uv.min(axis=0)
+
+
+@ti.func
+def _is_slot(pid, id_range, column_of, surface_id):
+    """Slot of the surface particle with id ``pid``, -1 when it is not one."""
+    s = -1
+    if pid < id_range:
+        c = column_of[pid]
+        if c >= 0 and surface_id[c] == pid:
+            s = c
+    return s
 
 
 @ti.kernel
-def wear(nbodies: ti.i32, slots: ti.i32, id_range: ti.i32, pinfo: ti.template(), binfo: ti.template(),
-         log: ti.template(), x: ti.template(), wear_: ti.template(), dwear: ti.template(),
-         impacts: ti.template(), wear_class: ti.template(), class_impulse: ti.template(),
-         class_impacts: ti.template(), column_of: ti.template(), alpha_abr: float, r_abr: float, d: float):
-    """Eqs. 13-14 for every gravel whose wall repulsion acted this step on an erodible slot."""
+def gather(n: ti.i32, id_range: ti.i32, dyn: ti.template(), info: ti.template(), start: ti.template(),
+           nbr: ti.template(), column_of: ti.template(), surface_id: ti.template(), x: ti.template(),
+           x0: ti.template(), n0: ti.template(), normal: ti.template(), partners: ti.template(),
+           npartners: ti.template(), members: ti.template(), claim: ti.template(), radius: float, d: float):
+    """Slots from their surface particles; each slot's partners within ``radius``; then every wall or
+    dummy particle joins the column of the surface particle it lies under (the most central one)."""
+    for i in range(n):
+        s = _is_slot(info[i].id, id_range, column_of, surface_id)
+        if s >= 0:
+            x[s] = dyn[i].x
+            x0[s] = dyn[i].x
+            n0[s] = info[i].normal
+            normal[s] = info[i].normal
+            members[s] += 1
+            k = ti.atomic_add(npartners[s], 1)
+            if k < MAX_PARTNERS:
+                partners[s, k] = s
+            for q in range(start[i], start[i + 1]):
+                j = nbr[q]
+                t = _is_slot(info[j].id, id_range, column_of, surface_id)
+                if t >= 0 and t != s and (dyn[j].x - dyn[i].x).norm() <= radius:
+                    k = ti.atomic_add(npartners[s], 1)
+                    if k < MAX_PARTNERS:
+                        partners[s, k] = t
+    for i in range(n):  # each surface particle bids for the wall and dummy particles beneath it
+        s = _is_slot(info[i].id, id_range, column_of, surface_id)
+        if s >= 0:
+            for q in range(start[i], start[i + 1]):
+                j = nbr[q]
+                kind = info[j].kind
+                pid = info[j].id
+                if pid < id_range and (kind == WALL or kind == DUMMY) and \
+                        _is_slot(pid, id_range, column_of, surface_id) < 0:
+                    r = dyn[j].x - dyn[i].x
+                    depth = -r.dot(info[i].normal)
+                    side2 = r.dot(r) - depth * depth
+                    if depth > 0.5 * d and side2 < 0.25 * d * d:  # the most central bid wins
+                        key = (ti.cast(side2 / (0.25 * d * d) * (1 << 30), ti.i64) << 32) | ti.cast(s, ti.i64)
+                        ti.atomic_min(claim[pid], key)
+    for pid in range(id_range):
+        if claim[pid] != ti.i64(NO_CLAIM):
+            s = ti.cast(claim[pid] & ti.i64(0xFFFFFFFF), ti.i32)
+            column_of[pid] = s
+            members[s] += 1
+
+
+@ti.kernel
+def wear(nbodies: ti.i32, id_range: ti.i32, pinfo: ti.template(), binfo: ti.template(), log: ti.template(),
+         x: ti.template(), wear_: ti.template(), dwear: ti.template(), impacts: ti.template(),
+         wear_class: ti.template(), class_impulse: ti.template(), class_impacts: ti.template(),
+         column_of: ti.template(), partners: ti.template(), npartners: ti.template(), alpha_abr: float,
+         r_abr: float, d: float) -> ti.i32:
+    """Eqs. 13-14 for every gravel whose wall repulsion acted this step on an erodible column."""
+    hits = 0
     for b in range(nbodies):
         j = log[b].hit
         if binfo[b].alive == 1 and log[b].impulse > 0.0 and j >= 0:
@@ -148,30 +306,62 @@ def wear(nbodies: ti.i32, slots: ti.i32, id_range: ti.i32, pinfo: ti.template(),
             if pid < id_range:
                 col = column_of[pid]
             if col >= 0:
+                hits += 1
                 k = class_index(binfo[b].cls)
-                dz = alpha_abr * log[b].impulse * d
+                dz = alpha_abr * log[b].impulse * d                    # eq. 13
                 impacts[col] += 1
                 class_impulse[k] += log[b].impulse
                 class_impacts[k] += 1
-                for s in range(slots):
+                for p in range(ti.min(npartners[col], MAX_PARTNERS)):
+                    s = partners[col, p]
                     r = (x[s] - x[col]).norm()
                     if r <= r_abr:
-                        dw = dz * ti.exp(-0.5 * (r / d) ** 2)
+                        dw = dz * ti.exp(-0.5 * (r / d) ** 2)          # eq. 14
                         wear_[s] += dw
                         dwear[s] += dw
                         wear_class[s, k] += dw
+    return hits
 
 
 @ti.kernel
-def move_columns(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), pinfo: ti.template(),
-                 x: ti.template(), normal: ti.template(), dwear: ti.template(), column_of: ti.template()):
-    """Every column member moves down its slot's normal by the slot's new wear."""
+def reframe(slots: ti.i32, x0: ti.template(), n0: ti.template(), normal: ti.template(), wear_: ti.template(),
+            partners: ti.template(), npartners: ti.template(), frame_radius: float):
+    """n = (n0 + grad_t w) / |...|: the least-squares tangential gradient of the wear over the partners
+    within ``frame_radius``: (G + |t|^2/2 n0 n0^T) g = b with G = sum t t^T, b = sum (w_j - w_i) t, t the
+    tangential offsets; fewer than two non-collinear partners leave n = n0."""
+    for s in range(slots):
+        a = n0[s]
+        G = ti.Matrix.zero(float, 3, 3)
+        sum2 = 0.0
+        rhs = ti.Vector([0.0, 0.0, 0.0], dt=float)
+        for p in range(ti.min(npartners[s], MAX_PARTNERS)):
+            t = partners[s, p]
+            r = x0[t] - x0[s]
+            r -= r.dot(a) * a
+            if t != s and r.norm() <= frame_radius:
+                G += r.outer_product(r)
+                sum2 += r.dot(r)
+                rhs += (wear_[t] - wear_[s]) * r
+        G += 0.5 * sum2 * a.outer_product(a)
+        g = ti.Vector([0.0, 0.0, 0.0], dt=float)
+        if sum2 > 0.0 and G.determinant() > 1e-3 * (sum2 / 3.0) ** 3:
+            g = G.inverse() @ rhs
+            g -= g.dot(a) * a
+        normal[s] = (a + g).normalized()
+
+
+@ti.kernel
+def move_columns(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info: ti.template(),
+                 x: ti.template(), n0: ti.template(), normal: ti.template(), dwear: ti.template(),
+                 column_of: ti.template()):
+    """Every column member moves down its slot's n0 by the slot's new wear and takes its normal."""
     for i in range(n):
-        pid = pinfo[i].id
+        pid = info[i].id
         if pid < id_range:
             col = column_of[pid]
             if col >= 0:
-                dyn[i].x -= dwear[col] * normal[col]
+                dyn[i].x -= dwear[col] * n0[col]
+                info[i].normal = normal[col]
     for s in range(slots):
-        x[s] -= dwear[s] * normal[s]
+        x[s] -= dwear[s] * n0[s]
         dwear[s] = 0.0

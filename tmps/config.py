@@ -92,6 +92,17 @@ class Solid:
 
 
 @dataclass(frozen=True)
+class Abrasion:
+    """Bed wear by gravel impacts (the paper's section 2(3)); acts where the scene marks the bed erodible."""
+
+    alpha: float = param(2.0, "s/(kg m)", 0.0, 1e6,
+                         doc="alpha_abr of eq. 13: wear depth = alpha_abr * impulse * d at the hit wall particle")
+    radius: float = param(3.1, "d", 0.0, 3.4, doc="r_eabr of eq. 14: the Gaussian footprint is cut off here")
+    frame_radius: float = param(2.1, "d", 1.0, 3.4,
+                                doc="surface particles within this radius fit the bed's local normal")
+
+
+@dataclass(frozen=True)
 class Output:
     interval: float = param(0.05, "s", 0.0, 1e4, lo_open=True, doc="simulated time between particle files")
     series_interval: float = param(0.005, "s", 0.0, 1e4, lo_open=True,
@@ -112,7 +123,8 @@ class Checkpoint:
     keep: int = param(2, "", 1, 1000, doc="how many of the newest checkpoints are kept")
 
 
-SECTIONS = {"fluid": Fluid, "physics": Physics, "numerics": Numerics, "solid": Solid, "output": Output,
+SECTIONS = {"fluid": Fluid, "physics": Physics, "numerics": Numerics, "solid": Solid, "abrasion": Abrasion,
+            "output": Output,
             "run": Run, "checkpoint": Checkpoint}
 
 
@@ -122,6 +134,7 @@ class Config:
     physics: Physics
     numerics: Numerics
     solid: Solid
+    abrasion: Abrasion
     output: Output
     run: Run
     checkpoint: Checkpoint
@@ -300,3 +313,12 @@ def check_consistency(cfg: Config) -> None:
             f"output.series_interval = {o.series_interval} s exceeds output.interval = {o.interval} s; "
             "series rows must be at least as frequent as particle files"
         )
+    num, ab = cfg.numerics, cfg.abrasion
+    reach = max(num.re_density, num.re_laplacian) + num.neighbor_skin
+    for name in ("radius", "frame_radius"):
+        if getattr(ab, name) > reach:
+            raise ConfigError(
+                f"abrasion.{name} = {getattr(ab, name)} d exceeds the neighbour-list radius {reach:g} d "
+                "(max(numerics.re_density, numerics.re_laplacian) + numerics.neighbor_skin), which the bed "
+                "searches its footprints in"
+            )

@@ -65,3 +65,63 @@ def carve(x, kind, normal, solid_points, radius: float):
         drop[fluid[(dist2 < radius * radius).any(axis=1)]] = True
     keep = ~drop
     return x[keep], kind[keep], normal[keep]
+
+
+def section_depth(y, width: float, dip: float, dip_width: float) -> np.ndarray:
+    """Depth of the channel's concave centre below the bed plane at spanwise ``y`` (0 .. width):
+    a parabola ``dip (1 - (2 (y - width/2) / dip_width)^2)`` over the central ``dip_width``, 0 outside."""
+    s = 2.0 * (np.asarray(y, float) - 0.5 * width) / dip_width if dip_width > 0 else np.full(np.shape(y), 2.0)
+    return np.where(np.abs(s) < 1.0, dip * (1.0 - s * s), 0.0)
+
+
+def channel_bed(x_range, width: float, d: float, dip: float = 0.0, dip_width: float = 0.0,
+                wall_layers: int = 1, dummy_layers: int = 2):
+    """The bed of a straight channel in its own frame (x streamwise, y spanwise 0 .. width, z normal
+    to the bed plane; the face of the flat part at z = 0), built column by column.
+
+    The surface particles sit on a regular (x, y) lattice of spacing d, d/2 below the bed face
+    z_b(y) = -section_depth(y); each one's column continues along its normal n0 = (0, z_b', 1)/|.|
+    with ``wall_layers + dummy_layers - 1`` more particles spaced d. Returns (x, kind, normal,
+    surface mask, bed uv): the uv are the surface particles' lattice indices (for the bed mesh).
+    """
+    nx = int(round((x_range[1] - x_range[0]) / d))
+    ny = int(round(width / d))
+    xs = x_range[0] + (np.arange(nx) + 0.5) * d
+    ys = (np.arange(ny) + 0.5) * d
+    zb = -section_depth(ys, width, dip, dip_width)
+    h = 1e-6 * d
+    slope = -(section_depth(ys + h, width, dip, dip_width) - section_depth(ys - h, width, dip, dip_width)) / (2 * h)
+    n_y = np.stack([np.zeros(ny), -slope, np.ones(ny)], 1)
+    n_y /= np.linalg.norm(n_y, axis=1, keepdims=True)
+    face = np.stack([np.zeros(ny), ys, zb], 1)
+    layers = wall_layers + dummy_layers
+    pts, kinds, normals, top = [], [], [], []
+    for k in range(layers):  # a loop over the few layers, each one a whole (x, y) sheet
+        sheet = face - (k + 0.5) * d * n_y
+        p = np.repeat(sheet[None], nx, 0)
+        p[:, :, 0] = xs[:, None]
+        pts.append(p.reshape(-1, 3))
+        kinds.append(np.full(nx * ny, Kind.WALL if k < wall_layers else Kind.DUMMY, np.int32))
+        normals.append(np.tile(n_y, (nx, 1)))
+        top.append(np.full(nx * ny, k == 0))
+    iu, iv = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    uv = np.stack([iu.ravel(), iv.ravel()], 1)
+    return (np.concatenate(pts), np.concatenate(kinds), np.concatenate(normals), np.concatenate(top), uv)
+
+
+def side_walls(x_range, width: float, z_range, d: float, wall_layers: int = 1, dummy_layers: int = 2):
+    """The two side walls of a channel (y < 0 and y > width) over x_range and z_range, layers of
+    spacing d outward from the faces y = 0 and y = width; normals point into the channel."""
+    nx = int(round((x_range[1] - x_range[0]) / d))
+    nz = int(round((z_range[1] - z_range[0]) / d))
+    xs = x_range[0] + (np.arange(nx) + 0.5) * d
+    zs = z_range[0] + (np.arange(nz) + 0.5) * d
+    gx, gz = (a.ravel() for a in np.meshgrid(xs, zs, indexing="ij"))
+    pts, kinds, normals = [], [], []
+    for k in range(wall_layers + dummy_layers):
+        kind = Kind.WALL if k < wall_layers else Kind.DUMMY
+        for y, ny in ((-(k + 0.5) * d, 1.0), (width + (k + 0.5) * d, -1.0)):
+            pts.append(np.stack([gx, np.full(gx.shape, y), gz], 1))
+            kinds.append(np.full(len(gx), kind, np.int32))
+            normals.append(np.tile([0.0, ny, 0.0], (len(gx), 1)))
+    return np.concatenate(pts), np.concatenate(kinds), np.concatenate(normals)

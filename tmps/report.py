@@ -3,7 +3,10 @@
 The scene file may define ``report(run_dir, series, meta) -> list[str]``:
 it draws its figures into ``run_dir`` (through :func:`save_figure`) and
 returns Markdown lines for report.md; the header (scene, preset, config
-summary, wall time) is common to every scene.
+summary, wall time) is common to every scene, and so are the wear figures
+of :mod:`tmps.bedplots` when the run has an erodible bed (the scene may
+define ``bed_window(meta) -> (x_lo, x_hi)``, the streamwise window of the
+cross-section).
 """
 
 from __future__ import annotations
@@ -60,6 +63,11 @@ def make_report(run_dir) -> Path:
     extra = getattr(sc.module, "report", None)
     if extra is not None:
         lines += extra(root, series, meta)
+    if (root / "bed").is_dir():
+        from .bedplots import figures
+
+        window = getattr(sc.module, "bed_window", None)
+        lines += figures(root, meta, window(meta) if window is not None else None)
     path = root / "report.md"
     write_text(path, "\n".join(lines) + "\n")
     return path

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from . import __version__, backend
+from .abrasion import bed_summary
 from .config import derive
 from .errors import StabilityError, TmpsError
 from .io import checkpoint as ckpt
@@ -104,7 +105,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
             if not resume:
                 out.add_row(scene.measure(sim))
                 if out_cfg.vtu:
-                    out.write_frame(sim.particles, sim.t, sim.bodies)
+                    out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed)
                 out.flush_series()
                 save()                                    # a failure before the first interval can resume too
             out.write_run_json(info)
@@ -123,7 +124,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
                     book["next_series"] += out_cfg.series_interval
                 if sim.t >= book["next_frame"] - eps:
                     if out_cfg.vtu:
-                        out.write_frame(sim.particles, sim.t, sim.bodies)
+                        out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed)
                     out.flush_series()
                     book["next_frame"] += out_cfg.interval
                 if sim.t >= book["next_ckpt"] - eps or time.perf_counter() - last_ckpt_wall > ck_cfg.wall_interval:
@@ -138,6 +139,8 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
                                       f"checkpoint written, continue with: tmps run --resume {out.root}")
             out.flush_series()
             save()
+            if sim.bed is not None:
+                out.write_bed(sim.bed, sim.t, "final")
             status = "finished"
     except StabilityError as err:
         status = "failed"
@@ -155,6 +158,8 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         info.update(status=status, wall_s=wall, steps=sim.step, steps_this_process=done, t=sim.t,
                     cg_iterations_mean=cg_total / max(1, done),
                     particle_steps_per_s=sim.particles.n * done / max(wall, 1e-9))
+        if sim.bed is not None:
+            info["bed"] = bed_summary(sim.bed.to_numpy(), sim.derived.d)
         if status == "finished":
             finish = getattr(scene.module, "finish", None)
             if finish is not None:

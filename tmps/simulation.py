@@ -15,6 +15,7 @@ import numpy as np
 
 from . import backend
 from . import bodies as bodies_mod
+from .abrasion import Bed, lattice_uv
 from .config import Config, derive
 from .errors import ConfigError
 from .gravel import quat_matrix
@@ -51,6 +52,9 @@ class Layout:
     """A scene's initial particles (numpy, metres), its gravel and the box everything must stay in.
 
     ``spare_particles`` / ``spare_bodies``: room for particles and bodies created at run time.
+    ``erodible``: mask of the wall particles forming the erodible bed's surface (one layer; the
+    wall and dummy particles beneath join their columns); ``bed_uv``: their integer coordinates
+    in the bed surface for the bed mesh (default: projected on a plane, :func:`tmps.abrasion.lattice_uv`).
     """
 
     x: np.ndarray
@@ -62,6 +66,8 @@ class Layout:
     bodies: list = field(default_factory=list)  # BodySpec
     spare_particles: int = 0
     spare_bodies: int = 0
+    erodible: np.ndarray | None = None
+    bed_uv: np.ndarray | None = None
     extra: dict = field(default_factory=dict)  # scene facts for measure/summarize
 
     def __post_init__(self):
@@ -69,6 +75,12 @@ class Layout:
         self.kind = np.asarray(self.kind, dtype=np.int32).reshape(-1)
         if len(self.kind) != len(self.x):
             raise ValueError("layout: x and kind differ in length")
+        if self.erodible is not None:
+            self.erodible = np.asarray(self.erodible, bool).reshape(-1)
+            if len(self.erodible) != len(self.x):
+                raise ValueError("layout: erodible and x differ in length")
+            if (self.erodible & (self.kind != Kind.WALL)).any():
+                raise ValueError("layout: only wall particles (Kind.WALL) can be erodible")
 
 
 class Simulation:
@@ -115,13 +127,33 @@ class Simulation:
             np.max(np.linalg.norm(layout.v, axis=1)) if layout.v is not None and n else 0.0)}
         self.dt = self.next_dt(self.last["vmax"])
         self.fluid_count = int(np.sum(layout.kind == Kind.FLUID))
-        if layout.bodies:
-            try:
+        self.bed = None
+        try:
+            if layout.bodies:
                 self.add_bodies(layout.bodies)
                 self.check_placement()
-            except Exception:
-                self.destroy()  # a refused placement frees its trees too
-                raise
+            if layout.erodible is not None and layout.erodible.any():
+                self.bed = self._make_bed(layout)
+        except Exception:
+            self.destroy()  # a refused placement frees its trees too
+            raise
+
+    def _make_bed(self, layout: Layout) -> Bed:
+        surf = np.nonzero(layout.erodible)[0]
+        d = self.derived.d
+        uv = layout.bed_uv if layout.bed_uv is not None else lattice_uv(layout.x[surf], layout.normal[surf], d)
+        uv = np.asarray(uv, np.int64).reshape(-1, 2)
+        if len(uv) != len(surf):
+            raise ConfigError(f"scene: bed_uv has {len(uv)} rows for {len(surf)} erodible particles")
+        if len(np.unique(uv, axis=0)) != len(uv):
+            raise ConfigError("scene: two erodible particles share bed coordinates (bed_uv): the erodible "
+                              "surface must be one layer of a lattice")
+        bed = Bed(surf, len(layout.x), uv)  # layout particle k has id k
+        self.grid.bin(self.particles)
+        self.neighbors.build(self.grid, self.particles, self.derived.r_list)
+        bed.attach(self.particles, self.neighbors, self.cfg.abrasion.radius * d * (1 + 1e-9), d)
+        bed.set_room(self.lo, self.hi, d)
+        return bed
 
     # ------------------------------------------------------------------ gravel
     @property
@@ -205,6 +237,10 @@ class Simulation:
             raise ConfigError(f"checkpoint holds {bodies['used']} gravels, more than this scene's room "
                               f"{self.bodies.capacity}")
         self.bodies.load(state["bodies"], bodies["used"], bodies["next_id"])
+        if self.bed is not None:
+            if not state.get("bed"):
+                raise ConfigError("checkpoint has no bed state but this scene has an erodible bed")
+            self.bed.load(state["bed"])
         self.t, self.step, self.dt = float(meta["t"]), int(meta["step"]), float(meta["dt"])
         self.last = dict(meta["last"])
 
@@ -222,8 +258,9 @@ class Simulation:
         return advance(self, timers)
 
     def destroy(self) -> None:
-        for obj in (self.solver, self.neighbors, self.grid, self.bodies, self.particles):
-            obj.destroy()
+        for obj in (self.bed, self.solver, self.neighbors, self.grid, self.bodies, self.particles):
+            if obj is not None:
+                obj.destroy()
 
     def __enter__(self):
         return self

@@ -83,6 +83,12 @@ def advance(sim, timers: dict | None = None) -> dict:
         rigid.place(p.n, nb, p.dyn, p.info, nl.start, nl.j, b.state, b.info, b.work,
                     d.d)                                             # particles follow; wall guard
         mark("gravel")
+        if sim.bed is not None:
+            ab = sim.cfg.abrasion
+            if sim.bed.apply(p, b, ab.alpha, ab.radius * d.d, ab.frame_radius * d.d,
+                             d.d):                                   # eqs. 13-14: impacts wear the bed
+                _bed_guard(sim)                                      # worn past the domain box?
+            mark("abrasion")
     sim.t += dt
     sim.step += 1
     vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
@@ -104,6 +110,19 @@ def _worst(sim, what: str) -> str:
         bad = fluid & ((a["x"] < sim.lo).any(1) | (a["x"] > sim.hi).any(1))
     k = int(np.argmax(bad))
     return f"particle id {int(a['id'][k])} at x={np.round(a['x'][k], 4).tolist()} v={np.round(a['v'][k], 3).tolist()}"
+
+
+def _bed_guard(sim) -> None:
+    slot, over = sim.bed.worn_through()
+    if slot < 0:
+        return
+    d, ab = sim.derived.d, sim.cfg.abrasion
+    b = sim.bed.to_numpy()
+    raise StabilityError(
+        f"the bed wore through the domain box at step {sim.step + 1}, t = {sim.t + sim.dt:.6g} s: the column at "
+        f"x0 = {np.round(b['x0'][slot], 4).tolist()} is worn {b['wear'][slot] / d:.3g} d, {over / d:.3g} d past the "
+        f"room below it (eq. 13 wears abrasion.alpha = {ab.alpha:g} x impulse x d per impact); give the scene more "
+        "room below the bed (Layout.lo) or lower abrasion.alpha")
 
 
 def _guard(sim, info: dict, bad: int, out: int) -> None:

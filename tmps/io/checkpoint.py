@@ -3,7 +3,7 @@
 A checkpoint ``checkpoints/ckpt_SSSSSSSSS.npz`` (S = step) holds every live
 particle array (position, velocity, pressure, id, kind, normal, body, rest
 offset) in the order the simulation holds them, every body array (state,
-properties, impact log), the clock (t, step, and the dt chosen for
+properties, impact log), the bed's wear state when the scene has one, the clock (t, step, and the dt chosen for
 the next step), the output bookkeeping (frames written, next frame and
 series times) and the resolved config it was made with. Restoring it and
 stepping on reproduces the uninterrupted run up to the round-off of
@@ -32,6 +32,8 @@ def save(run_dir, sim, bookkeeping: dict, keep: int) -> Path:
     d.mkdir(parents=True, exist_ok=True)
     arrays = sim.particles.to_numpy(ARRAYS)
     bodies = {f"bodies_{k}": v for k, v in sim.bodies.to_numpy().items()}
+    if sim.bed is not None:
+        bodies.update({f"bed_{k}": v for k, v in sim.bed.to_numpy().items()})
     meta = {"t": sim.t, "step": sim.step, "dt": sim.dt, "last": sim.last, "n": sim.particles.n,
             "next_id": sim.next_id, "bodies": {"used": sim.bodies.used, "next_id": sim.bodies.next_id},
             "config": sim.cfg.to_dict(), **bookkeeping}
@@ -55,5 +57,6 @@ def load(path) -> dict:
     with np.load(path) as z:
         out = {k: z[k] for k in ARRAYS}
         out["bodies"] = {k[len("bodies_"):]: z[k] for k in z.files if k.startswith("bodies_")}
+        out["bed"] = {k[len("bed_"):]: z[k] for k in z.files if k.startswith("bed_")}
         out["meta"] = json.loads(bytes(z["meta"]).decode())
     return out

@@ -7,6 +7,11 @@
     particles.pvd         the series, so ParaView opens the run in one click
     bodies/NNNNNN.csv     the gravel at each particle file: id, class, centre, velocity,
                           angular velocity, quaternion (only when the scene has gravel)
+    bed/NNNNNN.npz        the erodible bed at each particle file (only when the scene has one):
+                          slot positions, normals, wear in total and per gravel class, impacts,
+                          impulse and impact count per class, lattice coordinates uv, time t
+    bed/NNNNNN.ply|.vtu   its triangle mesh (PLY coloured by wear, VTU with the wear as point data)
+    bed/final.*           the bed at the end: npz, ply, stl, obj, vtu
     series.csv            the scene's measurements against time
 
 Every file is written atomically (see :mod:`tmps.io.atomic`).
@@ -21,6 +26,7 @@ from pathlib import Path
 import meshio
 import numpy as np
 
+from . import bedmesh
 from .atomic import atomic_path, write_json, write_text
 
 #: point arrays written to the VTU files, by name (see Particles.to_numpy)
@@ -39,10 +45,12 @@ class OutputDir:
         self.rows: list[dict] = []
 
     # ------------------------------------------------------------------ particles
-    def write_frame(self, particles, t: float, bodies=None) -> Path:
+    def write_frame(self, particles, t: float, bodies=None, bed=None) -> Path:
         k = len(self.frames)
         if bodies is not None and bodies.active:
             self.write_bodies(bodies, k)
+        if bed is not None:
+            self.write_bed(bed, t, f"{k:06d}", ("ply", "vtu"))
         name = f"particles/{k:06d}.vtu"
         arrays = particles.to_numpy(("x",) + tuple(VTU_FIELDS.values()))
         x = arrays["x"]
@@ -73,6 +81,18 @@ class OutputDir:
         write_text(path, "\n".join(lines) + "\n")
         return path
 
+    def write_bed(self, bed, t: float, stem: str, formats=bedmesh.FORMATS) -> Path:
+        """``bed/<stem>.npz`` (the state) and its meshes in ``formats``."""
+        from ..abrasion import CLASS_NAMES
+
+        state = bed.to_numpy()
+        path = self.root / f"bed/{stem}.npz"
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, t=np.float64(t), class_names=np.array(CLASS_NAMES), **state)
+        bedmesh.write(self.root / "bed" / stem, state, CLASS_NAMES, formats)
+        return path
+
     def _write_pvd(self) -> None:
         lines = ['<?xml version="1.0"?>',
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
@@ -91,8 +111,8 @@ class OutputDir:
         for f in (self.root / "particles").glob("*.vtu"):
             if f"particles/{f.name}" not in keep:
                 f.unlink()
-        for f in (self.root / "bodies").glob("*.csv"):
-            if f"particles/{f.stem}.vtu" not in keep:
+        for f in [*(self.root / "bodies").glob("*.csv"), *(self.root / "bed").glob("*.*")]:
+            if f"particles/{f.stem}.vtu" not in keep:  # bed/final.* too: the run is not finished
                 f.unlink()
         self._write_pvd()
         path = self.root / "series.csv"
