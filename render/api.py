@@ -77,7 +77,7 @@ def _write_mp4(path: Path, images: list[np.ndarray], fps: int) -> None:
             writer.close()
 
 
-def render_run(run_dir, views=views_mod.VIEWS, every: int = 1, size=(1280, 720), mp4: bool = False,
+def render_run(run_dir, views=views_mod.SCENE_VIEWS, every: int = 1, size=(1280, 720), mp4: bool = False,
                backend: str = "auto", fps: int = 10, log=print) -> dict:
     """Render every ``every``-th complete frame of ``run_dir`` for each view.
 
@@ -90,8 +90,11 @@ def render_run(run_dir, views=views_mod.VIEWS, every: int = 1, size=(1280, 720),
         if v not in views_mod.VIEWS:
             raise ConfigError(f"--view {v!r}: expected one of {', '.join(views_mod.VIEWS)}, or all")
     run = RunFolder(run_dir)
+    if "bed" in views and not (run.root / "bed").is_dir():
+        raise RenderError(f"--view bed: {run.root} has no bed/ (the scene has no erodible bed)")
     lo, hi = run.bounds()
     frames = run.frames[::every]
+    wear_top = run.wear_scale()
     renderer = make_renderer(backend, *size, log=log)
     out = {"backend": renderer.name, "frames": {}, "mp4": {}}
     try:
@@ -101,8 +104,9 @@ def render_run(run_dir, views=views_mod.VIEWS, every: int = 1, size=(1280, 720),
             for fr in frames:
                 data = fr.read()
                 keep = view.select(data)
-                img = renderer.draw(view, data["x"][keep], data["kind"][keep])
-                img = stamp_frame(img, fr.t, vname, run.meta.get("scene", ""))
+                rgb = views_mod.colours(data, keep, wear_top)
+                img = renderer.draw(view, data["x"][keep], data["kind"][keep], rgb)
+                img = stamp_frame(img, fr.t, vname, run.meta.get("scene", ""), wear_top)
                 path = run.root / "frames" / vname / f"{fr.index:06d}.png"
                 _write_png(path, img)
                 images.append(img)
@@ -117,7 +121,7 @@ def render_run(run_dir, views=views_mod.VIEWS, every: int = 1, size=(1280, 720),
     return out
 
 
-def stamp_frame(img: np.ndarray, t: float, view: str, scene: str) -> np.ndarray:
+def stamp_frame(img: np.ndarray, t: float, view: str, scene: str, wear_top: float = 0.0) -> np.ndarray:
     from .compose import stamp
 
-    return stamp(img, f"{scene}  {view}  t = {t:.3f} s")
+    return stamp(img, f"{scene}  {view}  t = {t:.3f} s", wear_top=wear_top, cmap=views_mod.WEAR_CMAP)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def stamp(image: np.ndarray, text: str) -> np.ndarray:
-    """``image`` (h, w, 3 uint8) with ``text`` in its top-left corner, same size."""
+def stamp(image: np.ndarray, text: str, wear_top: float = 0.0, cmap: str = "viridis") -> np.ndarray:
+    """``image`` (h, w, 3 uint8) with ``text`` in its top-left corner, same size; with ``wear_top`` > 0
+    a colour bar of the bed's wear depth (0 .. wear_top, in mm) along the right edge."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -23,5 +24,13 @@ def stamp(image: np.ndarray, text: str) -> np.ndarray:
     ax.text(0.012, 0.975, text, transform=ax.transAxes, va="top", ha="left", fontsize=max(8, h // 45),
             family="monospace", color="black",
             bbox=dict(boxstyle="round,pad=0.25", facecolor="white", edgecolor="none", alpha=0.8))
+    if wear_top > 0:
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+
+        cax = fig.add_axes((0.87, 0.15, 0.02, 0.6))
+        bar = fig.colorbar(ScalarMappable(Normalize(0.0, 1e3 * wear_top), cmap), cax=cax)
+        bar.ax.tick_params(labelsize=max(6, h // 70))
+        bar.set_label("wear (mm)", fontsize=max(6, h // 60))
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()

@@ -25,7 +25,8 @@ class GGUIRenderer:
         self.camera = ti.ui.Camera()
         self.buf = PointBuffers(pos=3, col=3)
 
-    def draw(self, view, x: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    def draw(self, view, x: np.ndarray, kind: np.ndarray, rgb: np.ndarray | None = None) -> np.ndarray:
+        """As :meth:`render.splat.Splatter.draw`."""
         u0, u1, v0, v1 = fit_size(view, self.w, self.h)
         centre = 0.5 * (view.lo + view.hi)
         cam = self.camera
@@ -44,13 +45,16 @@ class GGUIRenderer:
         cam.z_far(dist + span)
         order = np.argsort(kind, kind="stable")
         xs, ks = x[order], kind[order]
+        if rgb is None:
+            rgb = np.array([STYLE[int(k)][0] for k in kind], np.float32).reshape(-1, 3)
+        cs = np.asarray(rgb, np.float32).reshape(-1, 3)[order]
         n = len(xs)
         buf = self.buf
         buf.ensure(max(n, 1))
         pos = np.zeros((buf.capacity, 3), np.float32)
         col = np.zeros((buf.capacity, 3), np.float32)
         pos[:n] = xs
-        col[:n] = np.array([STYLE[int(k)][0] for k in ks], np.float32).reshape(-1, 3)
+        col[:n] = cs
         buf.pos.from_numpy(pos)
         buf.col.from_numpy(col)
         self.canvas.set_background_color(BACKGROUND)

@@ -24,9 +24,30 @@ class Frame:
     path: Path
 
     def read(self) -> dict:
+        """The frame's particles by name; with the run's bed file of this frame (``bed/NNNNNN.npz``),
+        ``wear``: each particle's bed wear depth (m), NaN for particles not on the bed surface."""
         m = meshio.read(self.path)
-        return {"x": np.asarray(m.points, dtype=np.float64), "kind": np.asarray(m.point_data["kind"]).astype(int),
-                **{k: np.asarray(v) for k, v in m.point_data.items() if k != "kind"}}
+        out = {"x": np.asarray(m.points, dtype=np.float64), "kind": np.asarray(m.point_data["kind"]).astype(int),
+               **{k: np.asarray(v) for k, v in m.point_data.items() if k != "kind"}}
+        bed = self.path.parent.parent / "bed" / f"{self.path.stem}.npz"
+        if bed.is_file() and "id" in out:
+            out["wear"] = bed_wear(bed, out["id"])
+        return out
+
+
+def bed_wear(path, ids: np.ndarray) -> np.ndarray:
+    """Wear depth per particle id from a bed file (NaN off the bed surface)."""
+    with np.load(path) as z:
+        sid, wear = z["surface_id"], z["wear"]
+    ids = np.asarray(ids, np.int64)
+    out = np.full(len(ids), np.nan)
+    if len(sid):
+        lookup = np.full(max(int(sid.max()), int(ids.max(initial=0))) + 1, -1, np.int64)
+        lookup[sid] = np.arange(len(sid))
+        k = lookup[np.clip(ids, 0, len(lookup) - 1)]
+        on = (k >= 0) & (ids < len(lookup))
+        out[on] = wear[k[on]]
+    return out
 
 
 class RunFolder:
@@ -50,6 +71,14 @@ class RunFolder:
         if not self.frames:
             raise RenderError(f"{self.root}: particles.pvd lists no complete frame")
         self.spacing = float(self.meta["config"]["numerics"]["spacing"])
+
+    def wear_scale(self) -> float:
+        """Largest wear depth of the run's newest bed file (0 without a bed): the colour scale of every frame."""
+        files = sorted((self.root / "bed").glob("[0-9]*.npz"))
+        if not files:
+            return 0.0
+        with np.load(files[-1]) as z:
+            return float(z["wear"].max(initial=0.0))
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Box the views frame: the scene's camera box if it gave one, else all particles of frame 0."""

@@ -64,15 +64,17 @@ class Splatter:
         fb.dense(ti.ij, (width, height)).place(self.key, self.image)
         self._img_tree = fb.finalize()
 
-    def draw(self, view, x: np.ndarray, kind: np.ndarray) -> np.ndarray:
-        """An (h, w, 3) uint8 image of particles ``x`` (metres) of ``kind`` in ``view``."""
+    def draw(self, view, x: np.ndarray, kind: np.ndarray, rgb: np.ndarray | None = None) -> np.ndarray:
+        """An (h, w, 3) uint8 image of particles ``x`` (metres) of ``kind`` in ``view``, coloured by kind
+        or by ``rgb`` (0..1) per particle."""
         u0, u1, v0, v1 = fit_size(view, self.w, self.h)
         scale = self.w / (u1 - u0)
         u, v, depth = x @ view.right, x @ view.up, x @ view.forward
         dlo, dhi = view.lo @ view.forward, view.hi @ view.forward
         dlo, dhi = min(dlo, dhi), max(dlo, dhi)
         dn = np.clip((depth - dlo) / max(dhi - dlo, 1e-12), 0.0, 1.0 - 1e-9)
-        rgb = np.array([STYLE[int(k)][0] for k in kind], dtype=np.float32).reshape(-1, 3)
+        if rgb is None:
+            rgb = np.array([STYLE[int(k)][0] for k in kind], dtype=np.float32).reshape(-1, 3)
         rad = np.array([STYLE[int(k)][1] for k in kind], dtype=np.float32) * view.d * scale
         n = len(x)
         buf = self.buf

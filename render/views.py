@@ -1,4 +1,5 @@
-"""Orthographic views of the paper's Fig. 3: from above, from the side, the centre section.
+"""Orthographic views of the paper's Fig. 3: from above, from the side, the centre section;
+and ``bed``: the erodible bed alone from above, coloured by wear depth.
 
 A view is an orthonormal frame (right, up, forward into the screen) and the
 slab of particles it draws; the camera frames the scene's box automatically.
@@ -12,7 +13,8 @@ import numpy as np
 
 from tmps.state import Kind
 
-VIEWS = ("top", "side", "section")
+VIEWS = ("top", "side", "section", "bed")
+SCENE_VIEWS = VIEWS[:3]  # --view all
 
 #: colours (RGB 0..1) and radii (in spacings) by particle kind
 STYLE = {
@@ -21,6 +23,21 @@ STYLE = {
     int(Kind.SOLID): ((0.55, 0.33, 0.13), 0.60),   # gravel brown
 }
 BACKGROUND = (1.0, 1.0, 1.0)
+WEAR_CMAP = "viridis"  # the bed's surface particles by wear depth, 0 .. the run's largest
+
+
+def colours(frame: dict, keep: np.ndarray, wear_top: float) -> np.ndarray:
+    """RGB (0..1) of the kept particles: by kind (:data:`STYLE`), the bed surface by wear depth."""
+    kind = frame["kind"][keep]
+    rgb = np.array([STYLE[int(k)][0] for k in kind], np.float32).reshape(-1, 3)
+    wear = frame.get("wear")
+    if wear is not None and wear_top > 0:
+        from matplotlib import colormaps
+
+        w = wear[keep]
+        on = np.isfinite(w)
+        rgb[on] = colormaps[WEAR_CMAP](np.clip(w[on] / wear_top, 0.0, 1.0))[:, :3]
+    return rgb
 
 
 @dataclass
@@ -36,6 +53,8 @@ class View:
     def select(self, frame: dict) -> np.ndarray:
         """Mask of the particles this view draws."""
         x, kind = frame["x"], frame["kind"]
+        if self.name == "bed":
+            return np.isfinite(frame["wear"]) if "wear" in frame else np.zeros(len(x), bool)
         keep = np.isin(kind, list(STYLE))
         if self.name in ("side", "section"):
             # never the side walls in front of the water: walls only in the middle half of the width
@@ -59,7 +78,7 @@ class View:
 def make(name: str, lo, hi, d: float) -> View:
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     ex, ey, ez = np.eye(3)
-    if name == "top":
+    if name in ("top", "bed"):
         return View(name, ex, ey, -ez, lo, hi, d)
     if name in ("side", "section"):
         return View(name, ex, ez, ey, lo, hi, d)

@@ -194,6 +194,19 @@ def test_drop_wears_the_bed_under_the_impact(single_drop, tmp_path):
     assert bed["wear"].max() <= r["cfg"].abrasion.alpha * bed["class_impulse"][k] * d * (1 + 1e-12)
 
 
+def test_twice_the_mass_at_the_same_speed_wears_twice_as_deep():
+    # dry tank: a class-1 gravel free-falls 3 cm and hits the bed at sqrt(2 g h) = 0.77 m/s whatever its
+    # density; the repulsion changes its velocity independently of its mass (eq. 11), so eq. 13's
+    # impulse M |u' - u| and with it the peak wear scale with the mass: density 5.3 wears twice 2.65
+    dry = {"scene": {"depth": 0.0, "release_height": 0.03}, "run": {"t_end": 0.085}}
+    peaks = []
+    for ratio in (2.65, 5.3):
+        r = _run("ci", [dry, {"solid": {"density_ratio": ratio}}], every=10)
+        assert r["bed"]["class_impacts"].sum() >= 1
+        peaks.append(r["bed"]["wear"].max())
+    assert peaks[1] == pytest.approx(2 * peaks[0], rel=1e-9)
+
+
 def test_stacked_gravels_never_share_space():
     r = _run("stack", every=1)
     gaps = [row["min_pair_gap"] for row in r["rows"]]

@@ -170,3 +170,60 @@ def test_scene_camera_box_frames_the_views(small_run):
     u0, u1, v0, v1 = view.extent()
     # the side view spans the tank's length (plus its margin), not the particles' whole extent
     assert u1 - u0 == pytest.approx((hi[0] - lo[0]) * 1.08)
+
+
+class _FakeBed:
+    """A bed state as tmps.abrasion.Bed.to_numpy gives it: a 20 x 20 floor worn linearly in x."""
+
+    def __init__(self, x, d):
+        m = len(x)
+        self.state = {"x": x, "x0": x, "n0": np.tile([0, 0, 1.0], (m, 1)), "normal": np.tile([0, 0, 1.0], (m, 1)),
+                      "wear": 1e-3 * x[:, 0] / x[:, 0].max(), "impacts": np.zeros(m, np.int32),
+                      "members": np.ones(m, np.int32), "wear_class": np.zeros((m, 5)),
+                      "class_impulse": np.zeros(5), "class_impacts": np.zeros(5, np.int32),
+                      "surface_id": np.arange(m, dtype=np.int32),
+                      "uv": np.round(x[:, :2] / d - 0.5).astype(np.int64)}
+
+    def to_numpy(self):
+        return self.state
+
+
+def test_bed_view_needs_a_bed(small_run):
+    with pytest.raises(RenderError, match="no bed/"):
+        api.render_run(small_run, views=("bed",), size=SIZE, backend="splat", log=lambda m: None)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_bed_is_coloured_by_its_wear(tmp_path, backend):
+    from matplotlib import colormaps
+
+    d = 0.01
+    ax = (np.arange(20) + 0.5) * d
+    x = np.stack(np.meshgrid(ax, ax, [-0.5 * d], indexing="ij"), -1).reshape(-1, 3)
+    p = Particles(len(x))
+    p.load(x, np.full(len(x), Kind.WALL, np.int32))
+    out = OutputDir(tmp_path)
+    out.write_frame(p, 0.0, bed=_FakeBed(x, d))
+    p.destroy()
+    (tmp_path / "run.json").write_text(json.dumps({"scene": "synthetic", "config": {"numerics": {"spacing": d}}}))
+    import imageio.v3 as iio
+
+    res = api.render_run(tmp_path, views=("top", "bed"), size=(320, 240), backend=backend, log=lambda m: None)
+    view = make("top", x.min(0), x.max(0), d)
+    u0, u1, v0, v1 = api.views_mod.fit_size(view, 320, 240)
+
+    scale = 320 / (u1 - u0)  # pixels per metre (square pixels)
+
+    def pixel(px, py):
+        return img[int((v1 - py) * scale), int((px - u0) * scale)]
+
+    # in both the scene's top view and the bed-only view, the unworn end (x = 0) is the bottom of the
+    # colour map, the most worn end (x = 0.2 m) its top (the splatter shades by depth up to 35 %,
+    # GGUI by its lights: compare hues, each channel relative to the brightest, within 60 levels)
+    for name in ("top", "bed"):
+        img = iio.imread(res["frames"][name][0]).astype(int)
+        for px, level in ((0.5 * d, 0.0), (19.5 * d, 1.0)):
+            want = np.array(colormaps["viridis"](level)[:3]) * 255
+            got = pixel(px, 0.1)
+            rel = got / max(got.max(), 1)
+            assert np.abs(rel - want / want.max()).max() < 60 / 255, (name, px, got, want)

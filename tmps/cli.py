@@ -99,7 +99,9 @@ def cmd_render(args) -> int:
     from render.api import parse_size, render_run
 
     size = parse_size(args.size)
-    views = ("top", "side", "section") if args.view == "all" else (args.view,)
+    from render.views import SCENE_VIEWS
+
+    views = SCENE_VIEWS if args.view == "all" else (args.view,)
     backend.init("cpu", "f32")  # rendering never needs the solver's arch or precision
     out = render_run(args.run_dir, views=views, every=args.every, size=size, mp4=args.mp4,
                      backend=args.backend, fps=args.fps, log=lambda m: print(m, file=sys.stderr))
@@ -159,7 +161,8 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("render", help="offscreen PNG frames / MP4 of a run's output folder")
     p.add_argument("run_dir", help="output folder of a run (finished or still running)")
-    p.add_argument("--view", default="all", choices=("top", "side", "section", "all"))
+    p.add_argument("--view", default="all", choices=("top", "side", "section", "bed", "all"),
+                   help="all: top, side and section; bed: the erodible bed alone, coloured by wear")
     p.add_argument("--every", type=int, default=1, help="render every N-th frame")
     p.add_argument("--size", default="1280x720", help="image size WxH (even numbers)")
     p.add_argument("--mp4", action="store_true", help="also write frames/VIEW.mp4")
