@@ -373,7 +373,7 @@ def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
     for i in range(n):
         if info[i].kind == SOLID:
             b = info[i].body
-            hmin, nrm = nearest_face(dyn, info, nb_start, nb_j, i, d)
+            hmin, nrm, _vw = nearest_face(dyn, info, nb_start, nb_j, i, d)
             if hmin < 0.5 * d:
                 ti.atomic_max(work[b].push, 0.5 * d - hmin)
                 work[b].push_dir += (0.5 * d - hmin) * nrm
@@ -394,21 +394,33 @@ def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
                 dyn[i].v = state[b].v + state[b].w.cross(r)
 
 
+@ti.func
+def _in_any(x, nbox, lo: ti.template(), hi: ti.template()):
+    inside = 0
+    for k in range(nbox):
+        if x[0] >= lo[k, 0] and x[1] >= lo[k, 1] and x[2] >= lo[k, 2] and \
+                x[0] <= hi[k, 0] and x[1] <= hi[k, 1] and x[2] <= hi[k, 2]:
+            inside = 1
+    return inside
+
+
 @ti.kernel
 def flag_outflow(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
-                 binfo: ti.template(), axis: ti.i32, x_out: float, keep: ti.template()) -> ti.types.vector(3, ti.i32):
-    """Outflow: a water particle or a gravel centre past ``x_out`` along ``axis`` is deleted (a gravel
-    with all its solid particles). Sets ``keep`` and returns (water, solid particles, bodies) removed."""
+                 binfo: ti.template(), nbox: ti.i32, lo: ti.types.ndarray(), hi: ti.types.ndarray(),
+                 keep: ti.template()) -> ti.types.vector(3, ti.i32):
+    """Outflow: a water particle or a gravel centre inside one of the ``nbox`` sink boxes [lo_k, hi_k]
+    is deleted (a gravel with all its solid particles). Sets ``keep`` and returns (water, solid
+    particles, bodies) removed."""
     gone = 0
     for b in range(nbodies):
-        if binfo[b].alive == 1 and state[b].c[axis] > x_out:
+        if binfo[b].alive == 1 and _in_any(state[b].c, nbox, lo, hi) == 1:
             binfo[b].alive = 0
             gone += 1
     water = 0
     solid = 0
     for i in range(n):
         k = 1
-        if info[i].kind == FLUID and dyn[i].x[axis] > x_out:
+        if info[i].kind == FLUID and _in_any(dyn[i].x, nbox, lo, hi) == 1:
             k = 0
             water += 1
         if info[i].kind == SOLID and binfo[info[i].body].alive == 0:
@@ -478,3 +490,27 @@ def overlap(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.tem
                         (dyn[j].x - dyn[i].x).norm() < lim:
                     ti.atomic_max(partner, j)
     return ti.Vector([bad, first, partner])
+
+
+@ti.kernel
+def clear_spot(n: ti.i32, m: ti.i32, pos: ti.types.ndarray(), dyn: ti.template(), info: ti.template(),
+               d: float, keep: ti.template()) -> ti.types.vector(2, ti.i32):
+    """For a gravel about to be placed at the ``m`` points ``pos``: (particles of walls or other gravel
+    closer than 0.9 d, water particles closer than d). Sets ``keep`` = 0 on that water, 1 elsewhere."""
+    blocked = 0
+    water = 0
+    for i in range(n):
+        keep[i] = 1
+        k = info[i].kind
+        x = dyn[i].x
+        near = 1e30
+        for a in range(m):
+            p = ti.Vector([pos[a, 0], pos[a, 1], pos[a, 2]], dt=float)
+            near = ti.min(near, (x - p).norm())
+        if k == FLUID:
+            if near < d:
+                keep[i] = 0
+                water += 1
+        elif near < 0.9 * d:
+            blocked += 1
+    return ti.Vector([blocked, water])

@@ -19,6 +19,8 @@ from .abrasion import Bed, lattice_uv
 from .config import Config, derive
 from .errors import ConfigError
 from .gravel import quat_matrix
+from .inflow import Inflow, InflowSpec
+from .saltation import Saltation
 from .mps.pressure import PressureSolver
 from .mps.reference import lattice_offsets
 from .neighbors import GRIDS, GridSpec, NeighborList
@@ -55,6 +57,8 @@ class Layout:
     ``erodible``: mask of the wall particles forming the erodible bed's surface (one layer; the
     wall and dummy particles beneath join their columns); ``bed_uv``: their integer coordinates
     in the bed surface for the bed mesh (default: projected on a plane, :func:`tmps.abrasion.lattice_uv`).
+    ``inflow``: a soluble moving wall (:mod:`tmps.inflow`); ``sinks``: the outflow, boxes where water
+    and gravel are deleted (inside the domain box: the ends of a channel, above its walls); ``feeder``: gravel created during the run (e.g. :class:`tmps.feeder.GravelFeeder`).
     """
 
     x: np.ndarray
@@ -68,6 +72,11 @@ class Layout:
     spare_bodies: int = 0
     erodible: np.ndarray | None = None
     bed_uv: np.ndarray | None = None
+    inflow: InflowSpec | None = None
+    sinks: list = field(default_factory=list)  # [(lo, hi), ...]: water and gravel (centre) in them are deleted
+    feeder: object | None = None  # .peek(t) -> the BodySpec due, .commit(spec), .state()/.load()
+    gauges: tuple = ()  # sections x = const where the water crossing downstream is counted
+    saltation: dict | None = None  # width, dip, dip_width, min_height: track hops (tmps.saltation)
     extra: dict = field(default_factory=dict)  # scene facts for measure/summarize
 
     def __post_init__(self):
@@ -128,9 +137,20 @@ class Simulation:
         self.dt = self.next_dt(self.last["vmax"])
         self.fluid_count = int(np.sum(layout.kind == Kind.FLUID))
         self.bed = None
+        #: particles and gravel created and deleted during the run (the outflow's, the inflow's, the feeder's)
+        self.books = {k: 0 for k in ("water_in", "water_out", "water_carved", "solid_in", "solid_out",
+                                     "gravel_in", "gravel_out")}
+        self.inflow = Inflow(layout.inflow, d.d) if layout.inflow is not None else None
+        self.sinks = [tuple(np.asarray(v, float) for v in box) for box in layout.sinks]
+        self.gauges = tuple(float(g) for g in layout.gauges)
+        self.crossed = [0 for _ in self.gauges]  # net water particles across each gauge so far
+        self.feeder = layout.feeder
+        self.saltation = None
+        if layout.saltation is not None:
+            self.saltation = Saltation(len(layout.bodies) + layout.spare_bodies, **layout.saltation)
         try:
             if layout.bodies:
-                self.add_bodies(layout.bodies)
+                self.add_bodies(layout.bodies, count=False)
                 self.check_placement()
             if layout.erodible is not None and layout.erodible.any():
                 self.bed = self._make_bed(layout)
@@ -160,8 +180,9 @@ class Simulation:
     def particle_mass_solid(self) -> float:
         return self.cfg.fluid.density * self.cfg.solid.density_ratio * self.derived.d ** 3
 
-    def add_bodies(self, specs: list[BodySpec]) -> np.ndarray:
-        """Create bodies and their solid particles; returns the new bodies' slots."""
+    def add_bodies(self, specs: list[BodySpec], count: bool = True) -> np.ndarray:
+        """Create bodies and their solid particles; returns the new bodies' slots (``count``: book
+        them as gravel in)."""
         b = self.bodies
         m = len(specs)
         if b.used + m > b.capacity:
@@ -194,17 +215,55 @@ class Simulation:
         self.particles.append(x, np.full(len(x), Kind.SOLID), ids, v=v, body=body,
                               offset=np.concatenate([s.offsets for s in specs]))
         self.next_id += len(x)
+        if count:
+            self.books["gravel_in"] += m
+            self.books["solid_in"] += len(x)
         return slots
 
     def remove_past(self, axis: int, x_out: float) -> dict:
-        """Outflow: delete the water particles and the gravels (centre) past ``x_out`` along ``axis``,
-        compacting the arrays; returns the counts removed. Wall and dummy particles stay."""
+        """Outflow: delete the water particles and the gravels (centre) past ``x_out`` along ``axis``."""
+        lo = np.full(3, -np.inf)
+        lo[axis] = np.nextafter(x_out, np.inf)  # strictly past
+        return self.remove_in([(lo, np.full(3, np.inf))])
+
+    def remove_in(self, sinks) -> dict:
+        """Outflow: delete the water particles and the gravels (centre) inside any of the ``sinks``
+        boxes [(lo, hi), ...], compacting the arrays; returns the counts removed (also added to
+        :attr:`books`). Wall and dummy particles stay."""
         p, b = self.particles, self.bodies
+        big = 1e30
+        lo = np.ascontiguousarray(np.clip([np.asarray(s[0], float) for s in sinks], -big, big))
+        hi = np.ascontiguousarray(np.clip([np.asarray(s[1], float) for s in sinks], -big, big))
         water, solid, gone = (int(v) for v in bodies_mod.flag_outflow(p.n, b.used, p.dyn, p.info, b.state, b.info,
-                                                                      axis, x_out, p.keep))
+                                                                      len(lo), lo, hi, p.keep))
         removed = p.compact() if water + solid else 0
         assert removed == water + solid
+        self.books["water_out"] += water
+        self.books["solid_out"] += solid
+        self.books["gravel_out"] += gone
         return {"water": water, "solid": solid, "bodies": gone}
+
+    def feed(self, most: int = 16) -> int:
+        """Place the feeder's gravel that is due (at most ``most`` this step): where a spot keeps 0.9 d
+        from walls and other gravel, the water within d of it is deleted and the gravel created; a
+        taken spot waits for the next step. Returns the number placed."""
+        p, placed = self.particles, 0
+        while placed < most:
+            spec = self.feeder.peek(self.t)
+            if spec is None:
+                break
+            pos = np.ascontiguousarray(spec.positions(), np.float64)
+            blocked, water = (int(v) for v in bodies_mod.clear_spot(p.n, len(pos), pos, p.dyn, p.info,
+                                                                     self.derived.d, p.keep))
+            if blocked:
+                break
+            if water:
+                p.compact()
+                self.books["water_carved"] += water
+            self.add_bodies([spec])
+            self.feeder.commit(spec)
+            placed += 1
+        return placed
 
     def check_placement(self) -> None:
         """Refuse gravel placed into a wall, another gravel or (closer than d/2) the water."""
@@ -241,8 +300,25 @@ class Simulation:
             if not state.get("bed"):
                 raise ConfigError("checkpoint has no bed state but this scene has an erodible bed")
             self.bed.load(state["bed"])
+        if self.saltation is not None:
+            self.saltation.load(state["saltation"])
+        self.books = dict(meta.get("books", self.books))
+        self.crossed = list(meta.get("crossed", self.crossed))
+        if self.inflow is not None:
+            self.inflow.load(meta["inflow"])
+        if self.feeder is not None:
+            self.feeder.load(meta["feeder"])
         self.t, self.step, self.dt = float(meta["t"]), int(meta["step"]), float(meta["dt"])
         self.last = dict(meta["last"])
+
+    def run_state(self) -> dict:
+        """The host state a checkpoint needs besides the arrays: books, inflow phase, feeder."""
+        out = {"books": dict(self.books), "crossed": list(self.crossed)}
+        if self.inflow is not None:
+            out["inflow"] = self.inflow.state()
+        if self.feeder is not None:
+            out["feeder"] = self.feeder.state()
+        return out
 
     def next_dt(self, vmax: float) -> float:
         """min(dt_max, C d / u_max, viscous limit, body-force limit)."""
@@ -258,7 +334,7 @@ class Simulation:
         return advance(self, timers)
 
     def destroy(self) -> None:
-        for obj in (self.bed, self.solver, self.neighbors, self.grid, self.bodies, self.particles):
+        for obj in (self.saltation, self.bed, self.solver, self.neighbors, self.grid, self.bodies, self.particles):
             if obj is not None:
                 obj.destroy()
 

@@ -8,6 +8,7 @@ import numpy as np
 import taichi as ti
 
 from . import bodies as rigid
+from . import inflow as flow
 from .errors import StabilityError
 from .mps import operators as ops
 from .state import Kind
@@ -89,8 +90,19 @@ def advance(sim, timers: dict | None = None) -> dict:
                              d.d):                                   # eqs. 13-14: impacts wear the bed
                 _bed_guard(sim)                                      # worn past the domain box?
             mark("abrasion")
+        if sim.saltation is not None:
+            sim.saltation.update(sim)                                # bed contacts, hop length and height
     sim.t += dt
     sim.step += 1
+    for k, x_s in enumerate(sim.gauges):
+        sim.crossed[k] += int(flow.crossings(p.n, p.dyn, p.info, x_s, dt))  # water across the gauges
+    if sim.inflow is not None:
+        sim.books["water_in"] += sim.inflow.advance(sim, dt)         # soluble moving wall: advance, dissolve
+    if sim.sinks:
+        sim.remove_in(sim.sinks)                                     # outflow: delete, compact
+    if sim.feeder is not None:
+        sim.feed()                                                   # feeder: the gravel due now
+    mark("boundaries")
     vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
     info = {"step": sim.step, "t": sim.t, "dt": dt, "cg_iterations": it, "cg_residual": res,
             "vmax": float(vmax), "courant": float(vmax) * dt / d.d}

@@ -34,9 +34,11 @@ def save(run_dir, sim, bookkeeping: dict, keep: int) -> Path:
     bodies = {f"bodies_{k}": v for k, v in sim.bodies.to_numpy().items()}
     if sim.bed is not None:
         bodies.update({f"bed_{k}": v for k, v in sim.bed.to_numpy().items()})
+    if sim.saltation is not None:
+        bodies.update({f"salt_{k}": v for k, v in sim.saltation.to_numpy().items()})
     meta = {"t": sim.t, "step": sim.step, "dt": sim.dt, "last": sim.last, "n": sim.particles.n,
             "next_id": sim.next_id, "bodies": {"used": sim.bodies.used, "next_id": sim.bodies.next_id},
-            "config": sim.cfg.to_dict(), **bookkeeping}
+            "config": sim.cfg.to_dict(), **sim.run_state(), **bookkeeping}
     path = d / f"ckpt_{sim.step:09d}.npz"
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
@@ -58,5 +60,6 @@ def load(path) -> dict:
         out = {k: z[k] for k in ARRAYS}
         out["bodies"] = {k[len("bodies_"):]: z[k] for k in z.files if k.startswith("bodies_")}
         out["bed"] = {k[len("bed_"):]: z[k] for k in z.files if k.startswith("bed_")}
+        out["saltation"] = {k[len("salt_"):]: z[k] for k in z.files if k.startswith("salt_")}
         out["meta"] = json.loads(bytes(z["meta"]).decode())
     return out

@@ -142,11 +142,13 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
 
 @ti.func
 def nearest_face(dyn, info, nb_start, nb_j, i, d):
-    """(h, n) of the wall or dummy particle j within 1.5 d of particle i with the smallest height
-    h = (x_i - x_j) . n_j along its normal; (d/2, 0) when none is lower than d/2."""
+    """(h, n, v) of the wall or dummy particle j within 1.5 d of particle i with the smallest height
+    h = (x_i - x_j) . n_j along its normal, and its velocity (a moving wall: the inflow's piston);
+    (d/2, 0, 0) when none is lower than d/2."""
     xi = dyn[i].x
     hmin = 0.5 * d
     nrm = ti.Vector([0.0, 0.0, 0.0])
+    vw = ti.Vector([0.0, 0.0, 0.0])
     for k in range(nb_start[i], nb_start[i + 1]):
         j = nb_j[k]
         if info[j].kind == WALL or info[j].kind == DUMMY:
@@ -156,7 +158,8 @@ def nearest_face(dyn, info, nb_start, nb_j, i, d):
                 if h < hmin:
                     hmin = h
                     nrm = info[j].normal
-    return hmin, nrm
+                    vw = dyn[j].v
+    return hmin, nrm, vw
 
 
 @ti.kernel
@@ -171,14 +174,16 @@ def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: t
     velocity into the wall is reflected with ``restitution``. Pressure keeps
     particles off the wall in bulk flow; this catches thin, fast sheets whose
     particles are all free-surface (p = 0) and would slip through the wall
-    lattice's holes (0.71 d wide, wider than the collision distance).
+    lattice's holes (0.71 d wide, wider than the collision distance). The
+    velocity is reflected relative to the wall's (zero but for the inflow's
+    moving wall).
     """
     for i in range(n):
         if info[i].kind == FLUID:
-            hmin, nrm = nearest_face(dyn, info, nb_start, nb_j, i, d)
+            hmin, nrm, vw = nearest_face(dyn, info, nb_start, nb_j, i, d)
             if hmin < 0.5 * d:
                 dyn[i].x += (0.5 * d - hmin) * nrm
-                vn = dyn[i].v.dot(nrm)
+                vn = (dyn[i].v - vw).dot(nrm)
                 if vn < 0.0:
                     dyn[i].v -= (1.0 + restitution) * vn * nrm
 

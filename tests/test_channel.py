@@ -1,0 +1,120 @@
+"""The paper's channel: inflow, outflow, feeder, books, leaks, and the ci preset end to end with its report."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tmps import report, runner, scene
+from tmps.gravel import nominal_diameter
+
+
+def _schedule(preset, t_end, dt=1e-3):
+    """The channel feeder's schedule alone (no flow): what it feeds up to t_end in steps of dt."""
+    sc = scene.load("channel")
+    cfg = sc.config(preset)
+    feeder = sc.build(cfg).feeder
+    t = 0.0
+    while t < t_end - 1e-12:
+        t += dt
+        while (spec := feeder.peek(t)) is not None:
+            feeder.commit(spec)
+    return cfg, feeder
+
+
+def test_feeder_delivers_its_rate_and_shares_over_the_paper_run():
+    cfg, feeder = _schedule("paper", 10.0)
+    s = cfg.scene
+    # 0.88 m^3/min of solid volume for 10 s: 0.1467 m^3, 18,333 solid particles of (2 cm)^3; the
+    # schedule runs at most one grain (the largest, 81 d^3 = 0.4 % of it) behind
+    fed = feeder.fed_volume.sum()
+    assert fed == pytest.approx(s.supply / 60 * 10.0, rel=0.05)
+    assert fed <= s.supply / 60 * 10.0 + 1e-12
+    # the shares by volume within 5 % of each share (one class-81 grain is 4 % of class 81's 0.0147 m^3)
+    for k, share in enumerate((s.share1, s.share8, s.share32, s.share81)):
+        assert feeder.fed_volume[k] / fed == pytest.approx(share, rel=0.05)
+    # entry: 1.5 m downstream, over the 5 points dividing the width (kept off the walls), above the water
+    spec = feeder.peek(1e9)
+    assert spec.centre[0] == 1.5 and 0 < spec.centre[1] < s.width and spec.centre[2] > 0.1
+    # the same seed feeds the same gravel
+    again = _schedule("paper", 0.05)[1]
+    first = _schedule("paper", 0.05)[1]
+    assert again.count.tolist() == first.count.tolist()
+    assert np.array_equal(again.peek(1.0).q, first.peek(1.0).q)
+
+
+def test_bulk_supply_feeds_the_solid_share():
+    sc = scene.load("channel")
+    cfg = sc.config("ci", [{"scene": {"supply_basis": "bulk", "porosity": 0.4}}])
+    # bulk volume 0.88 x 0.3 / 0.9 m^3/min at porosity 0.4 is 60 % solid
+    assert sc.build(cfg).feeder.solid_rate == pytest.approx(0.6 * cfg.scene.supply / 60)
+
+
+def test_gravity_must_follow_the_slope():
+    from tmps.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="physics.gravity.*scene.slope"):
+        scene.load("channel").config("ci", [{"scene": {"slope": 0.1}}])
+
+
+@pytest.fixture(scope="module")
+def ci_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("channel_ci")
+    sc = scene.load("channel")
+    cfg = sc.config("ci", [{"run": {"t_end": 0.2}, "scene": {"spin_up": 0.05},
+                            "output": {"interval": 0.1, "series_interval": 0.005}}])
+    info = runner.run(sc, cfg, out, progress=False)
+    report.make_report(out)
+    return out, info, cfg
+
+
+def test_inflow_delivers_q(ci_run):
+    out, info, cfg = ci_run
+    s = info["summary"]
+    # the moving wall dissolves one section of water per d / U, i.e. Q exactly; at the middle gauge,
+    # after spin-up, the water crossing per second is Q within the issue's 5 %
+    assert abs(s["discharge_error"]) < 0.05, s["discharge_measured"]
+
+
+def test_books_close_and_nothing_leaks(ci_run):
+    out, info, cfg = ci_run
+    from tmps.io.output import read_series
+
+    ser = read_series(out / "series.csv")
+    # water stored now = stored at the start + dissolved from the moving wall - deleted at the
+    # outflow - deleted where gravel was placed: exactly, at every sample
+    dw = ser["water"] - ser["water"][0]
+    assert np.array_equal(dw, ser["water_in"] - ser["water_out"] - ser["water_carved"])
+    assert np.array_equal(ser["solid"] - ser["solid"][0], ser["solid_in"] - ser["solid_out"])
+    assert ser["water_in"][-1] > 0 and ser["water_out"][-1] > 0  # both ends did work
+    # no moving particle ever behind the bed or a side-wall face (the run would also have stopped on
+    # one leaving the domain box)
+    assert ser["leaks"].max() == 0
+    assert info["status"] == "finished"
+
+
+def test_feeder_places_gravel_and_it_wears_the_bed(ci_run):
+    out, info, cfg = ci_run
+    s = info["summary"]
+    # 0.2 s of 0.88 x 0.3 / 0.9 m^3/min = 122 solid particles (2 cm): the schedule is met within one
+    # grain of the largest class fed so far (the spot of a new gravel is free at this rate)
+    fed = sum(c["fed"] * int(k) for k, c in s["classes"].items())
+    expect = cfg.scene.supply / 60 * 0.2 / cfg.numerics.spacing ** 3
+    assert expect - 32 <= fed <= expect + 1e-9
+    bed = info["bed"]
+    assert bed["impacts"] > 0 and bed["worn_volume"] > 0
+    assert bed["mesh"]["flipped"] == 0 and bed["mesh"]["degenerate"] == 0
+    # per-class wear shares sum to 1
+    assert sum(c["wear_share"] for c in bed["classes"].values()) == pytest.approx(1.0)
+
+
+def test_report_makes_every_figure(ci_run):
+    out, info, cfg = ci_run
+    for name in ("report.md", "flow.png", "saltation.png", "bed_plan.png", "bed_section.png", "bed_classes.png",
+                 "bed_impulse.png", "bed/final.ply", "bed/final.vtu", "bed/final.stl", "bed/final.obj"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    text = (out / "report.md").read_text()
+    assert "Manning normal depth" in text and "| class |" in text
+    meta = json.loads((out / "run.json").read_text())
+    d = cfg.numerics.spacing
+    assert meta["summary"]["classes"]["81"]["diameter_m"] == pytest.approx(nominal_diameter(81, d))
