@@ -78,8 +78,9 @@ def _write_mp4(path: Path, images: list[np.ndarray], fps: int) -> None:
 
 
 def render_run(run_dir, views=views_mod.SCENE_VIEWS, every: int = 1, size=(1280, 720), mp4: bool = False,
-               backend: str = "auto", fps: int = 10, log=print) -> dict:
-    """Render every ``every``-th complete frame of ``run_dir`` for each view.
+               backend: str = "auto", fps: int = 10, at: float | None = None, log=print) -> dict:
+    """Render every ``every``-th complete frame of ``run_dir`` for each view (with ``at``: only the
+    complete frame nearest that time).
 
     Writes ``frames/VIEW/NNNNNN.png`` (NNNNNN = the particle frame's index)
     and, with ``mp4``, ``frames/VIEW.mp4``. Returns what was written.
@@ -94,6 +95,8 @@ def render_run(run_dir, views=views_mod.SCENE_VIEWS, every: int = 1, size=(1280,
         raise RenderError(f"--view bed: {run.root} has no bed/ (the scene has no erodible bed)")
     lo, hi = run.bounds()
     frames = run.frames[::every]
+    if at is not None:
+        frames = [min(run.frames, key=lambda fr: abs(fr.t - at))]
     wear_top = run.wear_scale()
     renderer = make_renderer(backend, *size, log=log)
     out = {"backend": renderer.name, "frames": {}, "mp4": {}}
@@ -105,7 +108,11 @@ def render_run(run_dir, views=views_mod.SCENE_VIEWS, every: int = 1, size=(1280,
                 data = fr.read()
                 keep = view.select(data)
                 rgb = views_mod.colours(data, keep, wear_top)
-                img = renderer.draw(view, data["x"][keep], data["kind"][keep], rgb)
+                x, kind = data["x"][keep], data["kind"][keep]
+                if vname == "bed":  # a map: each surface particle at its plan position, all at one height
+                    x = np.column_stack([data["bed_x0"][keep][:, :2], np.zeros(len(x))])
+                    kind = np.full(len(x), views_mod.BED)
+                img = renderer.draw(view, x, kind, rgb)
                 img = stamp_frame(img, fr.t, vname, run.meta.get("scene", ""), wear_top)
                 path = run.root / "frames" / vname / f"{fr.index:06d}.png"
                 _write_png(path, img)

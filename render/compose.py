@@ -7,7 +7,8 @@ import numpy as np
 
 def stamp(image: np.ndarray, text: str, wear_top: float = 0.0, cmap: str = "viridis") -> np.ndarray:
     """``image`` (h, w, 3 uint8) with ``text`` in its top-left corner, same size; with ``wear_top`` > 0
-    a colour bar of the bed's wear depth (0 .. wear_top, in mm) along the right edge."""
+    a colour bar of the bed's wear depth (0 .. wear_top, in mm) along the bottom right, below the scene
+    (the views frame the scene with a margin)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -28,9 +29,9 @@ def stamp(image: np.ndarray, text: str, wear_top: float = 0.0, cmap: str = "viri
         from matplotlib.cm import ScalarMappable
         from matplotlib.colors import Normalize
 
-        cax = fig.add_axes((0.87, 0.15, 0.02, 0.6))
-        bar = fig.colorbar(ScalarMappable(Normalize(0.0, 1e3 * wear_top), cmap), cax=cax)
-        bar.ax.tick_params(labelsize=max(6, h // 70))
-        bar.set_label("wear (mm)", fontsize=max(6, h // 60))
+        cax = fig.add_axes((0.62, 0.075, 0.3, 0.022))
+        bar = fig.colorbar(ScalarMappable(Normalize(0.0, 1e3 * wear_top), cmap), cax=cax, orientation="horizontal")
+        bar.ax.tick_params(labelsize=max(6, h // 70), pad=1)
+        cax.set_title("bed wear (mm)", fontsize=max(6, h // 60), pad=2)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()

@@ -31,23 +31,25 @@ class Frame:
                **{k: np.asarray(v) for k, v in m.point_data.items() if k != "kind"}}
         bed = self.path.parent.parent / "bed" / f"{self.path.stem}.npz"
         if bed.is_file() and "id" in out:
-            out["wear"] = bed_wear(bed, out["id"])
+            out["wear"], out["bed_x0"] = bed_wear(bed, out["id"])
         return out
 
 
-def bed_wear(path, ids: np.ndarray) -> np.ndarray:
-    """Wear depth per particle id from a bed file (NaN off the bed surface)."""
+def bed_wear(path, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Wear depth and initial position per particle id from a bed file (NaN off the bed surface)."""
     with np.load(path) as z:
-        sid, wear = z["surface_id"], z["wear"]
+        sid, wear, x0 = z["surface_id"], z["wear"], z["x0"]
     ids = np.asarray(ids, np.int64)
     out = np.full(len(ids), np.nan)
+    pos = np.full((len(ids), 3), np.nan)
     if len(sid):
         lookup = np.full(max(int(sid.max()), int(ids.max(initial=0))) + 1, -1, np.int64)
         lookup[sid] = np.arange(len(sid))
         k = lookup[np.clip(ids, 0, len(lookup) - 1)]
         on = (k >= 0) & (ids < len(lookup))
         out[on] = wear[k[on]]
-    return out
+        pos[on] = x0[k[on]]
+    return out, pos
 
 
 class RunFolder:

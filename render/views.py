@@ -22,6 +22,8 @@ STYLE = {
     int(Kind.WALL): ((0.62, 0.62, 0.60), 0.55),
     int(Kind.SOLID): ((0.55, 0.33, 0.13), 0.60),   # gravel brown
 }
+BED = 100  # the bed view's own style: its particles drawn just touching, so a worn one is not hidden
+STYLE[BED] = ((0.62, 0.62, 0.60), 0.50)
 BACKGROUND = (1.0, 1.0, 1.0)
 WEAR_CMAP = "viridis"  # the bed's surface particles by wear depth, 0 .. the run's largest
 

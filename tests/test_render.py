@@ -227,3 +227,9 @@ def test_bed_is_coloured_by_its_wear(tmp_path, backend):
             got = pixel(px, 0.1)
             rel = got / max(got.max(), 1)
             assert np.abs(rel - want / want.max()).max() < 60 / 255, (name, px, got, want)
+
+
+def test_at_renders_the_nearest_frame_only(small_run):
+    # frames at t = 0, 0.02, 0.04: --at 0.026 picks the one at 0.02 (index 1)
+    out = api.render_run(small_run, views=("side",), size=SIZE, backend="splat", at=0.026, log=lambda m: None)
+    assert [p.name for p in out["frames"]["side"]] == ["000001.png"]

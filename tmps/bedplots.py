@@ -77,7 +77,11 @@ def figures(run_dir, meta, window=None) -> list[str]:
     names = [str(n) for n in last["class_names"]]
     lines = ["## Bed wear", ""]
 
-    fig = figure(figsize=(6.4, 4.8))
+    ext = np.ptp(last["x0"][:, :2], axis=0)
+    aspect = float(ext[1] / ext[0]) if ext[0] > 0 else 1.0  # width / length of the bed in plan
+    long = aspect < 0.5
+    plan_size = (9.6, max(2.2, 7.5 * aspect + 1.4)) if long else (6.4, 4.8)
+    fig = figure(figsize=plan_size)
     ax = fig.subplots()
     _plan(fig, ax, last, last["wear"], f"wear depth at t = {float(last['t']):.3g} s")
     fig.tight_layout()
@@ -98,8 +102,8 @@ def figures(run_dir, meta, window=None) -> list[str]:
     fig.tight_layout()
     save_figure(fig, root / "bed_section.png")
 
-    fig = figure(figsize=(9.6, 7.2))
-    axes = fig.subplots(2, 2).ravel()
+    fig = figure(figsize=(9.6, 4 * (plan_size[1] - 0.4)) if long else (9.6, 7.2))
+    axes = (fig.subplots(4, 1) if long else fig.subplots(2, 2)).ravel()
     top = float(1e3 * last["wear_class"].max())
     for ax, (cls, k) in zip(axes, CLASS_INDEX.items()):
         _plan(fig, ax, last, last["wear_class"][:, k], f"class {cls} ({nominal_diameter(cls, d) * 100:.2f} cm)", top)

@@ -104,7 +104,7 @@ def cmd_render(args) -> int:
     views = SCENE_VIEWS if args.view == "all" else (args.view,)
     backend.init("cpu", "f32")  # rendering never needs the solver's arch or precision
     out = render_run(args.run_dir, views=views, every=args.every, size=size, mp4=args.mp4,
-                     backend=args.backend, fps=args.fps, log=lambda m: print(m, file=sys.stderr))
+                     backend=args.backend, fps=args.fps, at=args.at, log=lambda m: print(m, file=sys.stderr))
     n = sum(len(v) for v in out["frames"].values())
     print(f"rendered {n} frames ({', '.join(views)}) with {out['backend']} into {Path(args.run_dir) / 'frames'}"
           + (f"; {len(out['mp4'])} mp4" if out["mp4"] else ""))
@@ -164,6 +164,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--view", default="all", choices=("top", "side", "section", "bed", "all"),
                    help="all: top, side and section; bed: the erodible bed alone, coloured by wear")
     p.add_argument("--every", type=int, default=1, help="render every N-th frame")
+    p.add_argument("--at", type=float, default=None, help="render only the frame nearest this time (s)")
     p.add_argument("--size", default="1280x720", help="image size WxH (even numbers)")
     p.add_argument("--mp4", action="store_true", help="also write frames/VIEW.mp4")
     p.add_argument("--fps", type=int, default=10, help="frames per second of the MP4")
