@@ -115,6 +115,10 @@ def test_report_makes_every_figure(ci_run):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     text = (out / "report.md").read_text()
     assert "Manning normal depth" in text and "| class |" in text
+    # the Fig. 3 snapshots (top, side, section) and the bed view of the last frame, through the renderer
+    for view in ("top", "side", "section", "bed"):
+        assert f"![{view}](frames/{view}/" in text
+        assert list((out / "frames" / view).glob("*.png")), view
     meta = json.loads((out / "run.json").read_text())
     d = cfg.numerics.spacing
     assert meta["summary"]["classes"]["81"]["diameter_m"] == pytest.approx(nominal_diameter(81, d))

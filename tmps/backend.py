@@ -50,6 +50,13 @@ def init(arch: str = "cpu", precision: str = "f64", debug: bool = False) -> None
     _state.update(arch=arch, precision=precision)
 
 
+def ensure(arch: str = "cpu", precision: str = "f32") -> None:
+    """Initialise Taichi with these settings unless it already runs (with any): for tools that
+    work with either precision, such as the renderer."""
+    if not _state:
+        init(arch, precision)
+
+
 def current() -> dict[str, str]:
     """The arch and precision Taichi runs with; raises if :func:`init` was not called."""
     if not _state:

@@ -108,6 +108,8 @@ class Output:
     series_interval: float = param(0.005, "s", 0.0, 1e4, lo_open=True,
                                    doc="simulated time between rows of series.csv")
     vtu: bool = param(True, doc="write particles/NNNNNN.vtu and particles.pvd")
+    bed_meshes: str = param("ply,vtu", doc="bed mesh formats at every particle file, comma-separated from "
+                                             "ply, stl, obj, vtu ('' none); bed/final.* has all four")
 
 
 @dataclass(frozen=True)
@@ -313,6 +315,12 @@ def check_consistency(cfg: Config) -> None:
             f"output.series_interval = {o.series_interval} s exceeds output.interval = {o.interval} s; "
             "series rows must be at least as frequent as particle files"
         )
+    from .io.bedmesh import FORMATS
+
+    bad = [f for f in o.bed_meshes.split(",") if f.strip() and f.strip() not in FORMATS]
+    if bad:
+        raise ConfigError(f"output.bed_meshes = {o.bed_meshes!r}: {bad[0]!r} is not a bed mesh format "
+                          f"(allowed: {', '.join(FORMATS)}, comma-separated)")
     num, ab = cfg.numerics, cfg.abrasion
     reach = max(num.re_density, num.re_laplacian) + num.neighbor_skin
     for name in ("radius", "frame_radius"):

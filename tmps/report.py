@@ -35,6 +35,29 @@ def figure(**kw):
     return fig
 
 
+def snapshots(root: Path, meta: dict, size=(960, 540)) -> list[str]:
+    """The paper's Fig. 3 views (and the bed, when there is one) of the run's last complete frame,
+    through the renderer; report.md lines. A failing renderer leaves a line saying so, not an error."""
+    from . import backend
+
+    if not (root / "particles.pvd").is_file():
+        return []
+    try:
+        from render.api import render_run
+        from render.views import SCENE_VIEWS
+
+        backend.ensure("cpu", "f32")
+        views = SCENE_VIEWS + (("bed",) if (root / "bed").is_dir() else ())
+        out = render_run(root, views=views, size=size, at=float(meta.get("t", 0.0)), log=lambda m: None)
+    except Exception as err:  # noqa: BLE001 - the report's other figures do not depend on it
+        return ["## Snapshots", "", f"(not rendered: {str(err).splitlines()[0][:200]})", ""]
+    lines = ["## Snapshots", "", f"The last frame, rendered with {out['backend']} (`tmps render` makes every frame).", ""]
+    for view, paths in out["frames"].items():
+        for p in paths:
+            lines += [f"![{view}]({p.relative_to(root).as_posix()})", ""]
+    return lines
+
+
 def make_report(run_dir) -> Path:
     from . import scene as scene_mod
 
@@ -68,6 +91,7 @@ def make_report(run_dir) -> Path:
 
         window = getattr(sc.module, "bed_window", None)
         lines += figures(root, meta, window(meta) if window is not None else None)
+    lines += snapshots(root, meta)
     path = root / "report.md"
     write_text(path, "\n".join(lines) + "\n")
     return path

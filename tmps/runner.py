@@ -79,6 +79,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
     sim = Simulation(cfg, layout)
     info["particles"] = {"total": sim.particles.n, "fluid": sim.fluid_count}
     t_end, out_cfg, ck_cfg = cfg.run.t_end, cfg.output, cfg.checkpoint
+    bed_formats = tuple(f.strip() for f in out_cfg.bed_meshes.split(",") if f.strip())
     eps = 1e-9 * max(1.0, t_end)
     book = {"frames": [], "next_frame": out_cfg.interval, "next_series": out_cfg.series_interval,
             "next_ckpt": ck_cfg.interval}
@@ -105,7 +106,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
             if not resume:
                 out.add_row(scene.measure(sim))
                 if out_cfg.vtu:
-                    out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed)
+                    out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats)
                 out.flush_series()
                 save()                                    # a failure before the first interval can resume too
             out.write_run_json(info)
@@ -124,7 +125,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
                     book["next_series"] += out_cfg.series_interval
                 if sim.t >= book["next_frame"] - eps:
                     if out_cfg.vtu:
-                        out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed)
+                        out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats)
                     out.flush_series()
                     book["next_frame"] += out_cfg.interval
                 if sim.t >= book["next_ckpt"] - eps or time.perf_counter() - last_ckpt_wall > ck_cfg.wall_interval:

@@ -10,7 +10,8 @@
     bed/NNNNNN.npz        the erodible bed at each particle file (only when the scene has one):
                           slot positions, normals, wear in total and per gravel class, impacts,
                           impulse and impact count per class, lattice coordinates uv, time t
-    bed/NNNNNN.ply|.vtu   its triangle mesh (PLY coloured by wear, VTU with the wear as point data)
+    bed/NNNNNN.ply|.vtu   its triangle mesh (PLY coloured by wear, VTU with the wear as point data;
+                          the formats of output.bed_meshes, STL and OBJ too if asked)
     bed/final.*           the bed at the end: npz, ply, stl, obj, vtu
     series.csv            the scene's measurements against time
 
@@ -45,12 +46,12 @@ class OutputDir:
         self.rows: list[dict] = []
 
     # ------------------------------------------------------------------ particles
-    def write_frame(self, particles, t: float, bodies=None, bed=None) -> Path:
+    def write_frame(self, particles, t: float, bodies=None, bed=None, bed_meshes=("ply", "vtu")) -> Path:
         k = len(self.frames)
         if bodies is not None and bodies.active:
             self.write_bodies(bodies, k)
         if bed is not None:
-            self.write_bed(bed, t, f"{k:06d}", ("ply", "vtu"))
+            self.write_bed(bed, t, f"{k:06d}", bed_meshes)
         name = f"particles/{k:06d}.vtu"
         arrays = particles.to_numpy(("x",) + tuple(VTU_FIELDS.values()))
         x = arrays["x"]
