@@ -80,3 +80,14 @@ def test_every_preset_of_every_scene_validates():
         assert sc.doc, f"scene {name} has no docstring"
         for preset in sc.presets:
             sc.config(preset)
+
+
+def test_bad_bed_mesh_format_and_abrasion_radius_are_refused():
+    from tmps.errors import ConfigError
+
+    sc = scene.load("gravel_drop")
+    with pytest.raises(ConfigError, match=r"output.bed_meshes.*'stp'.*allowed: ply, stl, obj, vtu"):
+        sc.config("ci", [{"output": {"bed_meshes": "ply,stp"}}])
+    # the wear footprint is searched in the neighbour list: it cannot reach further than max(re) + skin
+    with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds the neighbour-list radius 2.5 d"):
+        sc.config("ci", [{"abrasion": {"radius": 3.2}, "numerics": {"re_laplacian": 2.1}}])
