@@ -122,3 +122,43 @@ def test_report_makes_every_figure(ci_run):
     meta = json.loads((out / "run.json").read_text())
     d = cfg.numerics.spacing
     assert meta["summary"]["classes"]["81"]["diameter_m"] == pytest.approx(nominal_diameter(81, d))
+
+
+def test_saltation_tracker_measures_a_hop():
+    # one single-particle gravel driven by hand over a flat bed: contact at x = 0, a flight up to
+    # 3 cm clearance, contact at x = 0.2 m (one hop: 0.2 m long, 3 cm high), then a 2 mm rattle
+    # (below hop_min = 0.5 d = 1 cm: not a hop) and a contact at x = 0.25 m
+    from helpers import make_cfg
+    from tmps.simulation import BodySpec, Layout, Simulation
+    from tmps.state import Kind
+
+    d = 0.02
+    ax = (np.arange(20) + 0.5) * d
+    bed = np.stack(np.meshgrid(ax, ax[:3], [-0.5 * d], indexing="ij"), -1).reshape(-1, 3)
+    lay = Layout(x=bed, kind=np.full(len(bed), Kind.WALL), normal=np.tile([0, 0, 1.0], (len(bed), 1)),
+                 lo=(-1, -1, -1), hi=(1, 1, 1), bodies=[BodySpec(offsets=[[0, 0, 0]], centre=(0.01, 0.03, 0.5 * d))],
+                 saltation={"width": 0.06, "dip": 0.0, "dip_width": 0.0, "min_height": 0.5 * d})
+    with Simulation(make_cfg(numerics={"spacing": d}), lay) as sim:
+        p, b = sim.particles, sim.bodies
+        kinds = p.to_numpy(("kind",))["kind"]
+        solid = int(np.nonzero(kinds == Kind.SOLID)[0][0])
+        wall = int(np.nonzero(kinds == Kind.WALL)[0][0])
+
+        def step(x, clearance, contact):
+            c = np.array([x, 0.03, 0.5 * d + clearance])
+            b.state.c[0] = c.tolist()
+            p.dyn.x[solid] = c.tolist()
+            b.log.touching[0] = int(contact)
+            b.log.hit[0] = wall if contact else -1
+            sim.saltation.update(sim)
+
+        path = [(0.0, 0.0, True)] + [(0.02 * k, 0.03 * np.sin(np.pi * k / 10), False) for k in range(1, 10)]
+        path += [(0.2, 0.0, True), (0.22, 0.002, False), (0.24, 0.001, False), (0.25, 0.0, True)]
+        for x, h, touch in path:
+            step(x, h, touch)
+        rec = sim.saltation.to_numpy()
+        per = sim.saltation.per_class(b)
+    assert rec["contacts"][0] == 3  # the first contact and two landings
+    assert rec["hops"][0] == 1
+    assert per["1"]["hop_length"] == pytest.approx(0.2)
+    assert per["1"]["hop_height"] == pytest.approx(0.03 * np.sin(np.pi / 2), rel=1e-9)

@@ -45,8 +45,8 @@ class Saltation:
         self.section = (float(width), float(dip), float(dip_width))
         self.min_height = float(min_height)
         fb = ti.FieldsBuilder()
-        rec = ti.types.struct(airborne=ti.i32, x_lift=float, h_max=float, clear=float, contacts=ti.i32,
-                              hops=ti.i32, hop_len=float, hop_h=float)
+        rec = ti.types.struct(airborne=ti.i32, touched=ti.i32, x_lift=float, h_max=float, clear=float,
+                              contacts=ti.i32, hops=ti.i32, hop_len=float, hop_h=float)
         self.rec = rec.field(layout=ti.Layout.SOA)
         fb.dense(ti.i, self.capacity).place(self.rec)
         self._tree = fb.finalize()
@@ -57,7 +57,7 @@ class Saltation:
         track(p.n, b.used, p.dyn, p.info, b.state, b.info, b.log, self.rec, w, dip, dw, self.min_height,
               sim.derived.d)
 
-    NAMES = ("airborne", "x_lift", "h_max", "contacts", "hops", "hop_len", "hop_h")
+    NAMES = ("airborne", "touched", "x_lift", "h_max", "contacts", "hops", "hop_len", "hop_h")
 
     def to_numpy(self) -> dict:
         return {k: getattr(self.rec, k).to_numpy() for k in self.NAMES}
@@ -108,12 +108,13 @@ def track(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), s
             if contact:
                 # a landing ends a hop if the gravel had touched the bed before (the fall from the
                 # feeder to the first contact is not a hop)
-                if rec[b].airborne == 1:
-                    if rec[b].contacts > 0 and rec[b].h_max >= min_height:
+                if rec[b].airborne == 1 or rec[b].touched == 0:
+                    if rec[b].touched == 1 and rec[b].h_max >= min_height:
                         rec[b].hops += 1
                         rec[b].hop_len += xc - rec[b].x_lift
                         rec[b].hop_h += rec[b].h_max
-                    rec[b].contacts += 1  # contact events: landings
+                    rec[b].contacts += 1  # contact events: the first contact and every landing
+                rec[b].touched = 1
                 rec[b].airborne = 0
                 rec[b].x_lift = xc
                 rec[b].h_max = 0.0
