@@ -9,6 +9,8 @@
   mostly-empty domain.
 - ``precision``: the dam break ``ci`` preset in float32 and float64 (one
   process each, since the precision is fixed at ``ti.init``).
+- ``channel``: the channel's ``ci`` preset: throughput next to its
+  discharge and depth errors, and the time of every stage per step.
 
 Every section is appended to the Markdown file with the command, machine
 and date.
@@ -290,6 +292,41 @@ def bench_speed(args) -> None:
     append(args.file, "Speed: per-stage time and CG bandwidth", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
+def bench_channel(args) -> None:
+    """The channel's ci preset: throughput next to its discharge and depth errors, and the time of each
+    stage per step (the gravel, abrasion and boundary stages included)."""
+    from . import backend, runner, scene
+    from .simulation import Simulation
+
+    backend.init(args.arch, "f64")
+    sc = scene.load("channel")
+    t_end = 0.1 if args.quick else 0.3
+    cfg = sc.config("ci", [{"run": {"t_end": t_end}, "scene": {"spin_up": 0.05}, "output": {"vtu": False}}])
+    with tempfile.TemporaryDirectory() as tmp:
+        info = runner.run(sc, cfg, tmp, progress=False)
+    s = info["summary"]
+    lines = [f"Channel `ci` (0.3 m x 1.5 m, d = 2 cm, gravel fed, erodible bed) to t = {t_end} s, f64; wall time "
+             "includes kernel compilation.", "",
+             "| particles | steps | wall s | particle-steps/s | sim s per wall h | mean CG it | Q error | "
+             "depth vs Manning |", "|---|---|---|---|---|---|---|---|",
+             f"| {info['particles']['total']} | {info['steps']} | {info['wall_s']:.1f} | "
+             f"{info['particle_steps_per_s']:.3g} | {info['t'] / info['wall_s'] * 3600:.3g} | "
+             f"{info['cg_iterations_mean']:.1f} | {100 * s['discharge_error']:+.1f} % | "
+             f"{100 * (s['depth_measured'] / s['depth_normal_manning'] - 1):+.1f} % |", ""]
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        for _ in range(30):  # past the first gravel
+            sim.advance()
+        timers = {}
+        steps = 5 if args.quick else 20
+        for _ in range(steps):
+            sim.advance(timers)
+    ms = {k: 1e3 * v / steps for k, v in timers.items()}
+    lines += ["Per-stage wall time per step (ms, mean over " + str(steps) + " steps after 30):", "",
+              "| " + " | ".join(ms) + " | step |", "|" + "---|" * (len(ms) + 1),
+              "| " + " | ".join(f"{v:.1f}" for v in ms.values()) + f" | {sum(ms.values()):.1f} |"]
+    append(args.file, "Channel: speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
 def main(args) -> int:
     what = args.what
     if what in ("precision", "all"):
@@ -302,4 +339,6 @@ def main(args) -> int:
         bench_ppe(args)
     if what in ("speed", "all"):
         bench_speed(args)
+    if what in ("channel", "all"):
+        bench_channel(args)
     return 0

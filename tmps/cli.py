@@ -177,7 +177,8 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
-    p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "all"), help="which benchmark")
+    p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "channel", "all"),
+                   help="which benchmark")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")
     p.add_argument("--quick", action="store_true", help="shorter runs (for a smoke check)")
