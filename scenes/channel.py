@@ -18,7 +18,8 @@ vertical side walls ``wall_height`` high.
 Inflow: a soluble moving wall at x = 0 fills the section up to the inflow
 depth (by default the Manning normal depth for ``manning_n``) and delivers Q
 exactly (:mod:`tmps.inflow`); the channel starts full, at that depth and
-the inflow velocity. Outflow: water and gravel past ``length`` + 2 d, behind
+the inflow velocity. Outflow: water and gravel past ``length`` + 2 d (the
+bed runs on to ``length`` + 4 d, so nothing falls off an edge first), behind
 the moving wall, or over a side wall are deleted. Gravel: ``supply`` m^3/min
 (solid volume by default; ``supply_basis`` = bulk with ``porosity``), shares
 ``share1`` .. ``share81`` by volume, entering at ``entry_x`` just above the
@@ -88,6 +89,8 @@ class Params:
     window_hi: float = param(8.0, "m", 0.0, 100.0, doc="report window end")
     hop_min: float = param(0.5, "d", 0.0, 10.0, doc="hops lower than this are rattle, not saltation")
     spin_up: float = param(0.2, "s", 0.0, 1e4, doc="time left out of the discharge and depth averages")
+    wear_room: float = param(0.25, "m", 0.0, 10.0,
+                             doc="room below the bed for wear (a column worn deeper stops the run)")
 
 
 def _g(slope: float, g: float = 9.81) -> list:
@@ -177,10 +180,12 @@ def build(cfg) -> Layout:
     s, d = cfg.scene, cfg.numerics.spacing
     W, L = s.width, s.length
     h = inflow_depth(s)
-    x_back = -(LAYERS + 2) * d  # the bed and walls reach under and behind the moving wall
-    bx, bk, bn, top, uv = geometry.channel_bed((x_back, L), W, d, s.dip, s.dip_width, 1, LAYERS - 1)
+    x_back = -(LAYERS + 2) * d  # the bed and walls reach under and behind the moving wall ...
+    x_end = L + 4 * d  # ... and past the outflow sink (L + 2 d): nothing falls off an edge before it goes
+    bx, bk, bn, top, uv = geometry.channel_bed((x_back, x_end), W, d, s.dip, s.dip_width, 1, LAYERS - 1)
     z_lo = -LAYERS * d
-    sx, sk, sn = geometry.side_walls((x_back, L), W, (z_lo, math.ceil(s.wall_height / d) * d), d, 1, LAYERS - 1)
+    sx, sk, sn = geometry.side_walls((x_back, x_end), W, (z_lo, math.ceil(s.wall_height / d) * d), d, 1,
+                                     LAYERS - 1)
     section = section_points(s, d, h)
     spec = InflowSpec(section=section, x_in=0.0, discharge=s.discharge, layers=LAYERS)
     U = spec.velocity(d)
@@ -195,8 +200,8 @@ def build(cfg) -> Layout:
                                np.zeros(len(sx) + len(px) + len(fx), bool)])
     bed_surface = top & (bx[:, 0] >= s.erodible_from) & (bx[:, 0] <= L)
     wall_top = math.ceil(s.wall_height / d) * d
-    lo = np.array([x_back - 6 * d, -(LAYERS + 6) * d, z_lo - s.dip - 6 * d])
-    hi = np.array([L + 8 * d, W + (LAYERS + 6) * d, wall_top + 0.3])
+    lo = np.array([x_back - 6 * d, -(LAYERS + 6) * d, z_lo - s.dip - max(6 * d, s.wear_room)])
+    hi = np.array([x_end + 6 * d, W + (LAYERS + 6) * d, wall_top + 0.3])
     big = 1e9
     sinks = [((L + 2 * d, -big, -big), (big, big, big)),                 # past the downstream end
              ((-big, -big, -big), (x_back + 0.5 * d, big, big)),          # behind the moving wall
