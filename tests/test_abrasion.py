@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tmps import abrasion
+from tmps.io import bedmesh
 from tmps.state import Kind
 
 from helpers import make_cfg
@@ -232,3 +233,56 @@ def test_concave_channel_bed_has_whole_columns_along_its_normals():
     flank = (np.abs(off) > d) & (np.abs(off) < 0.5 * dip_w)
     assert np.all(np.sign(n[flank, 1]) == -np.sign(off[flank]))
     assert np.allclose(n[np.abs(off) > 0.5 * dip_w + d], [0, 0, 1])
+
+
+def test_a_stream_of_gravel_on_one_spot_keeps_the_bed_valid():
+    # the physical hard case: single-particle gravel dropped one after another onto one spot of a dry,
+    # tilted bed (they bounce, slide off downslope and leave through a sink) until thousands of
+    # repulsion impacts have hit the same few slots; the mesh stays valid, every column keeps its
+    # members exactly d apart along its normal, and no gravel particle ever gets behind the bed face
+    import math
+
+    from tmps import geometry
+    from tmps.feeder import GravelFeeder
+
+    d, W, L, slope = 0.02, 0.1, 0.4, 0.3
+    bx, bk, bn, top, uv = geometry.channel_bed((0.0, L + 4 * d), W, d)
+    sx, sk, sn = geometry.side_walls((0.0, L + 4 * d), W, (-3 * d, 0.1), d)
+    feeder = GravelFeeder(rate=50 * d ** 3, shares={1: 1.0}, d=d, entry_x=0.05, y_points=[0.5 * W],
+                          z_of=lambda c: 0.5 * d + 0.03, velocity=(0.0, 0.0, -0.5))
+    n_wall = len(bx) + len(sx)
+    lay = Layout(x=np.concatenate([bx, sx]), kind=np.concatenate([bk, sk]), normal=np.concatenate([bn, sn]),
+                 lo=(-0.1, -0.1, -0.3), hi=(L + 0.2, W + 0.1, 0.3), erodible=np.concatenate([top, np.zeros(len(sx), bool)]),
+                 bed_uv=uv, feeder=feeder, sinks=[((L, -1.0, -1.0), (9.0, 9.0, 9.0))], spare_bodies=700,
+                 spare_particles=700)
+    th = math.atan(slope)
+    cfg = make_cfg(numerics={"spacing": d}, physics={"gravity": [9.81 * math.sin(th), 0, -9.81 * math.cos(th)]})
+    lowest = np.inf
+    with Simulation(cfg, lay) as sim:
+        while sim.t < 8.0 and sim.bed.impacts.to_numpy().sum() < 2000:
+            sim.advance()
+            if sim.step % 10 == 0:
+                a = sim.particles.to_numpy(("x", "kind"))
+                xs = a["x"][a["kind"] == Kind.SOLID]
+                if len(xs):
+                    lowest = min(lowest, float((xs[:, 2]).min()))
+        state = sim.bed.to_numpy()
+        a = sim.particles.to_numpy(("x", "id"))
+        x = a["x"][np.argsort(a["id"])][:n_wall]
+    hits = state["impacts"]
+    assert hits.sum() >= 2000, hits.sum()  # thousands of impacts ...
+    # ... on one spot: the deepest wear under the entry point (the first, hardest impacts; measured
+    # 1.3 d) and most impacts within 5 d of it, where the first rebounds land (measured 64 %; the rest
+    # slide and bounce downslope; the bounces differ from run to run with the order of the atomics)
+    entry = np.array([0.05, 0.5 * W])
+    assert np.linalg.norm(state["x0"][np.argmax(state["wear"]), :2] - entry) <= d + 1e-12
+    assert state["wear"].max() > d
+    r = np.linalg.norm(state["x0"][:, :2] - entry, axis=1)
+    assert hits[r <= 5 * d].sum() > 0.5 * hits.sum()
+    f = bedmesh.oriented_faces(state["uv"], state["x0"], state["n0"])
+    q = bedmesh.quality(state["x"], f, state["n0"])
+    assert q["flipped"] == 0 and q["degenerate"] == 0
+    m = len(top) // 3  # three layers, the surface first: each column stays exactly d apart
+    assert np.allclose(x[:m] - x[m:2 * m], [0, 0, d], atol=1e-12) and np.allclose(x[m:2 * m] - x[2 * m:3 * m], [0, 0, d], atol=1e-12)
+    # no gravel centre below the worn bed face at the spot (the face is d/2 above the surface particles)
+    assert lowest > -state["wear"].max() - 1e-9, (lowest, state["wear"].max())
