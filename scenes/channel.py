@@ -39,8 +39,8 @@ against near the walls, wear, impulse and saltation (hop length and height)
 per class with its Shields number tau*.
 
 Run time on 2 CPU cores: ``ci`` (0.3 m wide, 1.5 m long, d = 2 cm, 23,616
-particles, 1 s) 264 s measured; ``fine`` (full width, 3 m, 94k particles,
-2 s) about 50 minutes; ``paper`` (10.3 m, about 320,000 particles at the start:
+particles, 1 s) 264 s measured; ``fine`` (full width, 3 m, 94,815 particles,
+2 s) 3331 s measured; ``paper`` (10.3 m, about 320,000 particles at the start:
 the paper says about 400,000; 10 s) is meant for a GPU.
 """
 
