@@ -30,8 +30,8 @@ def cloud(rng, lo, hi, n):
     return np.concatenate([a, b, c, corners])
 
 
-@pytest.mark.parametrize("grid_name", sorted(GRIDS))
-def test_neighbor_list_equals_brute_force(grid_name):
+@pytest.mark.parametrize("grid_name,reach", [("dense", 1), ("dense", 2), ("sparse", 1), ("sparse", 2)])
+def test_neighbor_list_equals_brute_force(grid_name, reach):
     rng = np.random.default_rng(7)
     lo, hi, r = (0.0, 0.0, 0.0), (1.0, 0.6, 0.4), 0.07
     x = cloud(rng, lo, hi, 1500)
@@ -39,9 +39,9 @@ def test_neighbor_list_equals_brute_force(grid_name):
     kind[::7] = Kind.DUMMY  # dummies get no rows of their own but appear as neighbours
     ids = np.arange(len(x))
     p = particles_from(x, kind)
-    grid = GRIDS[grid_name](GridSpec(lo, hi, r), len(x))
+    grid = GRIDS[grid_name](GridSpec(lo, hi, r, reach), len(x))
     grid.bin(p)
-    nl = NeighborList(len(x), 10)  # deliberately too small: the list must grow
+    nl = NeighborList(len(x), 10, width=4)  # deliberately too small: the rows and the list must grow
     nl.build(grid, p, r)
     start, j = nl.to_csr(p.n)
     a = p.to_numpy(("x", "id", "kind"))
@@ -68,3 +68,39 @@ def test_empty_cells_and_single_particle():
         assert nl.build(grid, p, 0.05) == 0
         for obj in (nl, grid, p):
             obj.destroy()
+
+
+def test_idle_walls_get_no_rows_and_the_rest_are_unchanged():
+    # a floor of wall particles with water over its left half only: a wall particle with no water
+    # within r has no row; every other row is exactly the brute-force one (idle walls still appear
+    # as neighbours of the active walls, and no water row can contain them: none is within r)
+    d, r = 0.01, 0.035
+    ax = np.arange(40) * d
+    floor = np.stack(np.meshgrid(ax, ax[:10], [0.0], indexing="ij"), -1).reshape(-1, 3)
+    water = np.stack(np.meshgrid(ax[:15], ax[:10], d * np.arange(1, 4), indexing="ij"), -1).reshape(-1, 3)
+    x = np.concatenate([floor, water])
+    kind = np.concatenate([np.full(len(floor), Kind.WALL), np.full(len(water), Kind.FLUID)]).astype(np.int32)
+    p = particles_from(x, kind)
+    grid = GRIDS["dense"](GridSpec((-0.05, -0.05, -0.05), (0.45, 0.15, 0.1), r, 2), len(x))
+    grid.bin(p)
+    nl = NeighborList(len(x), 10)
+    nl.build(grid, p, r, skip_idle=True)
+    start, j = nl.to_csr(p.n)
+    a = p.to_numpy(("id",))
+    xs = x[a["id"]]
+    want = brute_pairs(x, r, np.zeros(len(x), bool))
+    near_water = np.array([np.min(np.linalg.norm(water - xi, axis=1)) < r for xi in x])
+    idle = (kind == Kind.WALL) & ~near_water
+    assert 100 < idle.sum() < len(floor) - 100  # the case has both kinds of wall particle
+    for i in range(p.n):
+        k = int(a["id"][i])
+        got = {(k, int(a["id"][jj])) for jj in j[start[i]:start[i + 1]]}
+        if idle[k]:
+            assert got == set()
+        else:
+            assert got == {pr for pr in want if pr[0] == k}
+            if kind[k] == Kind.FLUID:  # water rows never hold an idle wall
+                assert not any(idle[q] for _, q in got)
+    assert np.allclose(xs, x[a["id"]])
+    for obj in (nl, grid, p):
+        obj.destroy()

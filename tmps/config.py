@@ -52,6 +52,8 @@ class Numerics:
                                  doc="extra neighbour-list radius covering the motion inside one step")
     grid: str = param("dense", choices=("dense", "sparse"),
                       doc="cell grid: dense counting sort (particles sorted by cell) or sparse pointer blocks")
+    skip_idle_walls: bool = param(True, doc="no neighbour row for a wall particle with no water or gravel "
+                                  "within the neighbour radius (it is free-surface, p = 0, either way); dense grid")
     courant: float = param(0.2, "", 0.0, 1.0, lo_open=True, doc="Courant number C = u_max dt / d")
     viscous_number: float = param(0.1, "", 0.0, 0.5, lo_open=True, doc="viscous limit dt <= k d^2 / nu")
     force_number: float = param(0.25, "", 0.0, 1.0, lo_open=True,

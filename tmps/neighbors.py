@@ -9,14 +9,18 @@ Two grids with one interface (``bin(particles)`` then ``build_list``):
 - :class:`SparseGrid` — ``pointer`` blocks of 4^3 cells, each cell a
   ``dynamic`` list of particle indices: memory only where particles are.
 
-Cells are of size ``h >= r_list``, so all neighbours within ``r_list`` lie in
-the 27 cells around a particle's own. A particle outside the grid's box is
-binned into the nearest boundary cell (the stability guard reports it).
+Cells are of size ``h = r_list / reach``, so all neighbours within ``r_list``
+lie in the ``(2 reach + 1)^3`` cells around a particle's own (the simulation
+uses reach 2 on the dense grid: 42 % fewer candidates than 27 cells of
+r_list). A particle outside the grid's box is binned into the nearest
+boundary cell (the stability guard reports it).
 
 :class:`NeighborList` stores, for every live particle except dummies (which
-only count toward their neighbours' density), the indices of all particles
-within ``r_list`` (itself excluded) as CSR rows ``start[i] ..
-start[i+1]-1`` of ``j``. The list grows (a new SNode tree) when it overflows.
+only count toward their neighbours' density) and, on request, idle wall
+particles (no water or gravel near: free-surface, p = 0, with or without a
+row), the indices of all particles within ``r_list`` (itself excluded) as
+CSR rows ``start[i] .. start[i+1]-1`` of ``j``, built in one search pass.
+The list grows (a new SNode tree) when it overflows.
 """
 
 
@@ -29,22 +33,32 @@ from .scan import block_count, exclusive_scan
 from .state import Kind, reorder
 
 DUMMY = int(Kind.DUMMY)
+WALL = int(Kind.WALL)
+FLUID = int(Kind.FLUID)
+SOLID = int(Kind.SOLID)
 
 ivec3 = ti.types.vector(3, ti.i32)
 f64x3 = ti.types.vector(3, ti.f64)  # host constants travel as f64, cast inside
 
 
 class GridSpec:
-    """A box ``[lo, lo + dims*h]`` of cubic cells of side ``h``."""
+    """A box ``[lo, lo + dims*h]`` of cubic cells of side ``h = r / reach``.
 
-    def __init__(self, lo, hi, h: float):
+    Every particle within ``r`` of a particle lies in the ``(2 reach + 1)^3`` cells around its
+    own. ``reach = 2`` (cells of r/2) scans 125/8 = 15.6 r^3 of candidates instead of 27 r^3.
+    """
+
+    def __init__(self, lo, hi, r: float, reach: int = 1):
         lo = np.asarray(lo, dtype=float)
         hi = np.asarray(hi, dtype=float)
         if np.any(hi <= lo):
             raise ValueError(f"grid box is empty: lo={lo.tolist()} hi={hi.tolist()}")
-        self.h = float(h)
+        if reach not in (1, 2, 3):
+            raise ValueError(f"grid reach = {reach}: allowed 1, 2 or 3 cells")
+        self.reach = int(reach)
+        self.h = float(r) / self.reach
         self.lo = lo
-        self.dims = np.maximum(1, np.ceil((hi - lo) / h).astype(int))
+        self.dims = np.maximum(1, np.ceil((hi - lo) / self.h).astype(int))
         self.ncell = int(np.prod(self.dims))
 
     def args(self):
@@ -62,18 +76,27 @@ def linear(c, dims):
     return (c[0] * dims[1] + c[1]) * dims[2] + c[2]
 
 
+@ti.func
+def _moving(kind):
+    return kind == FLUID or kind == SOLID
+
+
 # --------------------------------------------------------------------------- dense
 
 
 @ti.kernel
-def _bin_dense(n: ti.i32, dyn: ti.template(), cell: ti.template(), rank: ti.template(),
-               count: ti.template(), ncell: ti.i32, lo: f64x3, inv_h: float, dims: ivec3):
+def _bin_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cell: ti.template(), rank: ti.template(),
+               count: ti.template(), movers: ti.template(), ncell: ti.i32, lo: f64x3, inv_h: float,
+               dims: ivec3):
     for c in range(ncell):
         count[c] = 0
+        movers[c] = 0
     for i in range(n):
         c = linear(cell_of(dyn[i].x, lo, inv_h, dims), dims)
         cell[i] = c
         rank[i] = ti.atomic_add(count[c], 1)
+        if _moving(info[i].kind):
+            movers[c] += 1
 
 
 @ti.kernel
@@ -83,42 +106,58 @@ def _dest_dense(n: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.t
         dest[i] = start[cell[i]] + rank[i]
 
 
-@ti.kernel
-def _pairs(fill: ti.template(), sorted_cells: ti.template(), n: ti.i32, dyn: ti.template(),
-           info: ti.template(), cells: ti.template(), r2: float, lo: f64x3, inv_h: float, dims: ivec3,
-           nb_count: ti.template(), nb_start: ti.template(), nb_j: ti.template()):
-    """Count (``fill`` False) or write (True) each row's neighbours within sqrt(r2).
+@ti.func
+def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
+    """A wall particle with no water or gravel in the cells around it (so none within r_list)."""
+    idle = False
+    if info[i].kind == WALL:
+        idle = True
+        for ox, oy, oz in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, reach + 1)):
+            c = ci + ti.Vector([ox, oy, oz])
+            if (c >= 0).all() and (c < dims).all():
+                if movers[linear(c, dims)] > 0:
+                    idle = False
+    return idle
 
-    ``sorted_cells``: ``cells`` is the dense grid's ``start`` array (a cell's
-    particles are slots start[c] .. start[c+1]-1); else the sparse grid's
-    per-cell dynamic lists.
+
+@ti.kernel
+def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.template(),
+                 movers: ti.template(), skip_idle: ti.i32, r2: float, lo: f64x3, inv_h: float,
+                 dims: ivec3, reach: ti.template(), width: ti.i32, nb_count: ti.template(),
+                 pad: ti.template()) -> ti.i32:
+    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]`` (the first
+    ``width``), their number into ``nb_count``; returns the largest row.
+
+    Particles are sorted by cell with z fastest, so the ``2 reach + 1`` cells of one (x, y)
+    column are one contiguous slot range: ``(2 reach + 1)^2`` ranges per particle. Dummies get no
+    row; with ``skip_idle`` neither does an idle wall particle (nothing that moves within the
+    cells around it: it is a free-surface particle with p = 0 whether it has a row or not).
     """
+    longest = 0
     for i in range(n):
         xi = dyn[i].x
         ci = cell_of(xi, lo, inv_h, dims)
         m = 0
-        base = 0
-        if ti.static(fill):
-            base = nb_start[i]
-        for ox, oy, oz in ti.ndrange((-1, 2), (-1, 2), (-1, 2)):  # a serial loop: small code, fast compile
-            c = ci + ti.Vector([ox, oy, oz])
-            if info[i].kind != DUMMY and (c >= 0).all() and (c < dims).all():
-                first, last = 0, 0
-                if ti.static(sorted_cells):
-                    lc = linear(c, dims)
-                    first, last = cells[lc], cells[lc + 1]
-                else:
-                    last = ti.length(cells.parent(), c)
-                for k in range(first, last):
-                    j = k
-                    if ti.static(not sorted_cells):
-                        j = cells[c[0], c[1], c[2], k]
-                    if j != i and (dyn[j].x - xi).norm_sqr() < r2:
-                        if ti.static(fill):
-                            nb_j[base + m] = j
-                        m += 1
-        if ti.static(not fill):
-            nb_count[i] = m
+        base = i * width
+        skip = info[i].kind == DUMMY
+        if not skip and skip_idle != 0:
+            skip = _idle_wall(info, movers, i, ci, dims, reach)
+        if not skip:
+            z0 = ti.max(ci[2] - reach, 0)
+            z1 = ti.min(ci[2] + reach, dims[2] - 1)
+            for ox, oy in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):  # serial: small code
+                cx, cy = ci[0] + ox, ci[1] + oy
+                if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
+                    first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
+                    last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
+                    for j in range(first, last):
+                        if j != i and (dyn[j].x - xi).norm_sqr() < r2:
+                            if m < width:
+                                pad[base + m] = j
+                            m += 1
+        nb_count[i] = m
+        ti.atomic_max(longest, m)
+    return longest
 
 
 class DenseGrid:
@@ -130,10 +169,12 @@ class DenseGrid:
         self.spec = spec
         fb = ti.FieldsBuilder()
         self.count = ti.field(ti.i32)
+        self.movers = ti.field(ti.i32)   # water and gravel particles per cell (idle-wall test)
         self.start = ti.field(ti.i32)
         self.sums = ti.field(ti.i32)
         self.dest = ti.field(ti.i32)
         fb.dense(ti.i, spec.ncell).place(self.count)
+        fb.dense(ti.i, spec.ncell).place(self.movers)
         fb.dense(ti.i, spec.ncell + 1).place(self.start)
         fb.dense(ti.i, block_count(spec.ncell) + 1).place(self.sums)
         fb.dense(ti.i, capacity).place(self.dest)
@@ -141,15 +182,15 @@ class DenseGrid:
 
     def bin(self, p) -> None:
         lo, inv_h, dims = self.spec.args()
-        _bin_dense(p.n, p.dyn, p.cell, p.rank, self.count, self.spec.ncell, lo, inv_h, dims)
+        _bin_dense(p.n, p.dyn, p.info, p.cell, p.rank, self.count, self.movers, self.spec.ncell, lo, inv_h, dims)
         exclusive_scan(self.count, self.spec.ncell, self.start, self.sums)
         _dest_dense(p.n, p.cell, p.rank, self.start, self.dest)
         reorder(p.n, p.dyn, p.info, p.dyn_sorted, p.info_sorted, self.dest)
 
-    def pairs(self, fill: bool, p, r_list: float, nl) -> None:
+    def pairs(self, p, r_list: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
-        _pairs(fill, True, p.n, p.dyn, p.info, self.start, r_list * r_list, lo, inv_h, dims,
-               nl.count, nl.start, nl.j)
+        return int(_pairs_dense(p.n, p.dyn, p.info, self.start, self.movers, int(skip_idle), r_list * r_list,
+                                lo, inv_h, dims, self.spec.reach, nl.width, nl.count, nl.pad))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -166,6 +207,32 @@ def _bin_sparse(n: ti.i32, dyn: ti.template(), lists: ti.template(), lo: f64x3, 
     for i in range(n):
         c = cell_of(dyn[i].x, lo, inv_h, dims)
         ti.append(lists.parent(), c, i)
+
+
+@ti.kernel
+def _pairs_sparse(n: ti.i32, dyn: ti.template(), info: ti.template(), lists: ti.template(), r2: float,
+                  lo: f64x3, inv_h: float, dims: ivec3, reach: ti.template(), width: ti.i32,
+                  nb_count: ti.template(), pad: ti.template()) -> ti.i32:
+    """As :func:`_pairs_dense` over the per-cell lists (every non-dummy particle gets a row)."""
+    longest = 0
+    for i in range(n):
+        xi = dyn[i].x
+        ci = cell_of(xi, lo, inv_h, dims)
+        m = 0
+        base = i * width
+        if info[i].kind != DUMMY:
+            for ox, oy, oz in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, reach + 1)):
+                c = ci + ti.Vector([ox, oy, oz])
+                if (c >= 0).all() and (c < dims).all():
+                    for k in range(ti.length(lists.parent(), c)):
+                        j = lists[c[0], c[1], c[2], k]
+                        if j != i and (dyn[j].x - xi).norm_sqr() < r2:
+                            if m < width:
+                                pad[base + m] = j
+                            m += 1
+        nb_count[i] = m
+        ti.atomic_max(longest, m)
+    return longest
 
 
 class SparseGrid:
@@ -187,10 +254,10 @@ class SparseGrid:
         lo, inv_h, dims = self.spec.args()
         _bin_sparse(p.n, p.dyn, self.lists, lo, inv_h, dims)
 
-    def pairs(self, fill: bool, p, r_list: float, nl) -> None:
+    def pairs(self, p, r_list: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
-        _pairs(fill, False, p.n, p.dyn, p.info, self.lists, r_list * r_list, lo, inv_h, dims,
-               nl.count, nl.start, nl.j)
+        return int(_pairs_sparse(p.n, p.dyn, p.info, self.lists, r_list * r_list, lo, inv_h, dims,
+                                 self.spec.reach, nl.width, nl.count, nl.pad))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -202,14 +269,29 @@ GRIDS = {"dense": DenseGrid, "sparse": SparseGrid}
 # --------------------------------------------------------------------------- CSR list
 
 
-class NeighborList:
-    """CSR rows of neighbour indices within ``r_list``; grows on overflow."""
+@ti.kernel
+def _compact(n: ti.i32, count: ti.template(), start: ti.template(), pad: ti.template(), width: ti.i32,
+             j: ti.template()):
+    for i in range(n):
+        for m in range(count[i]):
+            j[start[i] + m] = pad[i * width + m]
 
-    def __init__(self, capacity: int, slots: int):
+
+class NeighborList:
+    """CSR rows of neighbour indices within ``r_list``; grows on overflow.
+
+    A build is one search pass into rows padded to ``width`` slots, a scan of the row
+    lengths and a copy into the compact rows (cheaper than a second search pass).
+    """
+
+    def __init__(self, capacity: int, slots: int, width: int = 64):
         self.capacity = capacity
         self._tree = None
+        self._pad_tree = None
         self._alloc_rows()
         self._alloc_slots(slots)
+        self._alloc_pad(width)
+        self.total = 0
 
     def _alloc_rows(self):
         fb = ti.FieldsBuilder()
@@ -230,14 +312,29 @@ class NeighborList:
         fb.dense(ti.i, self.slots).place(self.j)
         self._tree = fb.finalize()
 
-    def build(self, grid, p, r_list: float) -> int:
-        """Fill the rows for the live particles; returns the number of pairs stored."""
-        grid.pairs(False, p, r_list, self)
+    def _alloc_pad(self, width: int):
+        if self._pad_tree is not None:
+            self._pad_tree.destroy()
+        self.width = int(width)
+        fb = ti.FieldsBuilder()
+        self.pad = ti.field(ti.i32)
+        fb.dense(ti.i, self.capacity * self.width).place(self.pad)
+        self._pad_tree = fb.finalize()
+
+    def build(self, grid, p, r_list: float, skip_idle: bool = False) -> int:
+        """Fill the rows for the live particles; returns the number of pairs stored.
+
+        ``skip_idle``: no rows for idle wall particles (dense grid only; see ``_pairs_dense``).
+        """
+        longest = grid.pairs(p, r_list, self, skip_idle)
+        if longest > self.width:  # a row overflowed its padding: widen and search again
+            self._alloc_pad(int(longest * 1.25) + 1)
+            grid.pairs(p, r_list, self, skip_idle)
         exclusive_scan(self.count, p.n, self.start, self.sums)
         total = int(self.start[p.n])
         if total > self.slots:
             self._alloc_slots(int(total * 1.25) + 1)
-        grid.pairs(True, p, r_list, self)
+        _compact(p.n, self.count, self.start, self.pad, self.width, self.j)
         self.total = total
         return total
 
@@ -246,6 +343,6 @@ class NeighborList:
         return start, self.j.to_numpy()[: start[-1]]
 
     def destroy(self) -> None:
-        self._rows_tree.destroy()
-        if self._tree is not None:
-            self._tree.destroy()
+        for tree in (self._rows_tree, self._tree, self._pad_tree):
+            if tree is not None:
+                tree.destroy()

@@ -36,6 +36,20 @@ class Kind(IntEnum):
     SOLID = 3   # moves; in the pressure solve; belongs to a rigid body (gravel)
 
 
+def place_soa(fb, shape, *fields) -> None:
+    """Place each field, and each member of a struct field, in a dense array of its own.
+
+    ``fb.dense(...).place(a, b)`` interleaves a and b (array of structs): a kernel that reads only
+    ``a`` then drags every other member through the cache with it. Apart, a neighbour loop that
+    reads ``x[j]`` streams 24 bytes per particle instead of the whole record.
+    """
+    for f in fields:
+        if isinstance(f, ti.StructField):
+            place_soa(fb, shape, *(f.get_member_field(k) for k in f.keys))
+        else:
+            fb.dense(ti.i, shape).place(f)
+
+
 def struct_types():
     """(Dynamic, Info) struct types, made after ``ti.init`` so ``float`` is its precision."""
     vec3 = ti.types.vector(3, float)
@@ -63,8 +77,8 @@ class Particles:
         self.phat = ti.field(float)        # p^ = min(p_i, p_j): reference pressure of the gradient
         self.cell = ti.field(ti.i32)       # cell of the particle at the last sort
         self.rank = ti.field(ti.i32)       # rank inside its cell at the last sort
-        fb.dense(ti.i, self.capacity).place(self.dyn, self.info, self.dyn_sorted, self.info_sorted)
-        fb.dense(ti.i, self.capacity).place(self.nd, self.surface, self.phat, self.acc, self.dv, self.cell, self.rank)
+        place_soa(fb, self.capacity, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
+        place_soa(fb, self.capacity, self.nd, self.surface, self.phat, self.acc, self.dv, self.cell, self.rank)
         self.keep = ti.field(ti.i32)       # compaction: 1 keeps the particle
         self.slot = ti.field(ti.i32)       # compaction: exclusive scan of keep
         self.slot_sums = ti.field(ti.i32)

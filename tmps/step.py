@@ -47,7 +47,7 @@ def advance(sim, timers: dict | None = None) -> dict:
 
     mixed = num.source == "mixed"
     sim.grid.bin(p)                                                  # sort by cell (dense) / bin (sparse)
-    nl.build(sim.grid, p, d.r_list)                                  # CSR rows within max(re) + skin
+    nl.build(sim.grid, p, d.r_list, num.skip_idle_walls)             # CSR rows within max(re) + skin
     mark("neighbours")
     if mixed:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,

@@ -32,6 +32,7 @@ residual ``|b - A p| / |b| < tol``. Dot products accumulate in float64.
 import taichi as ti
 
 from ..scan import block_count, exclusive_scan
+from ..state import place_soa
 from .operators import in_solve, relative_density, weight
 
 f64x3 = ti.types.vector(3, ti.f64)
@@ -183,7 +184,7 @@ class PressureSolver:
         self.mcount = ti.field(ti.i32)
         self.mstart = ti.field(ti.i32)
         self.msums = ti.field(ti.i32)
-        fb.dense(ti.i, capacity).place(self.diag, self.rhs, self.r, self.z, self.q, self.aq, self.mcount)
+        place_soa(fb, capacity, self.diag, self.rhs, self.r, self.z, self.q, self.aq, self.mcount)
         fb.dense(ti.i, capacity + 1).place(self.mstart)
         fb.dense(ti.i, block_count(capacity) + 1).place(self.msums)
         self.cg = CGScalars.field()
@@ -200,7 +201,7 @@ class PressureSolver:
         fb = ti.FieldsBuilder()
         self.mcol = ti.field(ti.i32)
         self.mval = ti.field(float)
-        fb.dense(ti.i, self.slots).place(self.mcol, self.mval)
+        place_soa(fb, self.slots, self.mcol, self.mval)
         self._slot_tree = fb.finalize()
 
     def assemble(self, p, nl, d, rho: float, dt: float, num, ratio: float = 1.0) -> None:
