@@ -88,6 +88,13 @@ def test_bad_bed_mesh_format_and_abrasion_radius_are_refused():
     sc = scene.load("gravel_drop")
     with pytest.raises(ConfigError, match=r"output.bed_meshes.*'stp'.*allowed: ply, stl, obj, vtu"):
         sc.config("ci", [{"output": {"bed_meshes": "ply,stp"}}])
-    # the wear footprint is searched in the neighbour list: it cannot reach further than max(re) + skin
+    # the wear footprint is searched in the neighbour list: a scene with a bed cannot reach further
+    # than max(re) + skin (a scene without one may use the short Laplacian radius)
+    from tmps.config import check_bed_reach
+    from tmps.simulation import Simulation
+
+    cfg = sc.config("ci", [{"abrasion": {"radius": 3.2}, "numerics": {"re_laplacian": 2.1}}])
     with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds the neighbour-list radius 2.5 d"):
-        sc.config("ci", [{"abrasion": {"radius": 3.2}, "numerics": {"re_laplacian": 2.1}}])
+        check_bed_reach(cfg)
+    with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds"):
+        Simulation(cfg, sc.build(cfg))

@@ -11,6 +11,12 @@
   process each, since the precision is fixed at ``ti.init``).
 - ``channel``: the channel's ``ci`` preset: throughput next to its
   discharge and depth errors, and the time of every stage per step.
+- ``speed``: the triad bandwidth, then per-stage time per step and the
+  CG's effective bandwidth at three particle counts (the largest against
+  the speed issue's naive figure).
+- ``tradeoff``: speed against error over resolutions and solver settings
+  (dam break) and on the peer tank, a table and a plot with the peers'
+  figures drawn in.
 
 Every section is appended to the Markdown file with the command, machine
 and date.
@@ -249,46 +255,79 @@ def triad_bandwidth(n: int = 1 << 24, repeats: int = 10) -> float:
 
 
 def cg_bytes_per_iteration(n: int, nnz: int, fp: int = 8) -> int:
-    """Memory traffic of one fused Jacobi-PCG iteration (each array touched once, the gathered
-    q[mcol] counted once per entry): matvec reads val, col, q[col] per entry and diag, q, writes
-    Aq per row; the update reads q, Aq, r, diag, p and writes p, r, z; the direction reads z, q
-    and writes q."""
-    return nnz * (fp + 4 + fp) + n * fp * (3 + 8 + 3)
+    """Compulsory memory traffic of one fused Jacobi-PCG iteration: every array read or written
+    once per pass (the gathered q[col] counted once, as if its reuse were all in cache). Matvec:
+    col, val per entry, row starts, diag and q read, Aq written; update: q, Aq, r, diag, p read,
+    p, r, z written; direction: z, q read, q written."""
+    return nnz * (4 + fp) + n * (4 + fp * (3 + 8 + 3))
+
+
+#: a, the column width of the dam break's ``ci`` physics (m)
+A_DAM = 0.05715
+
+#: the speed issue's naive Taichi step (f32, Jacobi-PCG to 1e-6, padded rows of 64, 3 launches
+#: and a read-back per CG iteration), measured on this kind of machine at 398k particles
+NAIVE = {"particles": 398000, "step_s": 2.9, "cg_share": 0.93, "cg_iterations": 186}
+
+#: (label, scene, preset, overrides) of ``tmps bench speed``: three particle counts, the third
+#: the naive figure's (the peer tank at 6.9 mm: 394,245 particles, 160,863 of them water)
+SPEED_CASES = [("dam break ci (a/d = 12)", "dam_break", "ci", []),
+               ("peer tank, d = 10 mm", "dam_break", "peer", []),
+               ("peer tank, d = 6.9 mm", "dam_break", "peer", [{"numerics": {"spacing": 0.0069}}]),
+               ("peer tank, d = 6.9 mm, the naive's PPE (density source, gamma 1, re_lap 2.1)", "dam_break",
+                "peer", [{"numerics": {"spacing": 0.0069, "source": "density", "relaxation": 1.0,
+                                       "re_laplacian": 2.1}}])]
 
 
 def bench_speed(args) -> None:
-    """Per-stage time per step and the CG's effective bandwidth against the triad's."""
+    """Per-stage time per step and the CG's effective bandwidth against the triad's, measured in
+    the same process, at three particle counts; the largest against the naive figure."""
     from . import backend, scene
     from .simulation import Simulation
 
-    backend.init(args.arch, "f64")
+    backend.init(args.arch, args.precision)
     n_triad = 1 << (22 if args.quick else 24)
     bw = triad_bandwidth(n_triad)
-    lines = [f"Taichi triad (float64, 3 x {n_triad * 8 >> 20} MiB): **{bw:.1f} GB/s**.", "",
-             "Per-stage wall time per step (ms, mean over the timed steps, after 10 warm-up steps), and the "
-             "CG's effective bandwidth: bytes of one fused iteration (see `cg_bytes_per_iteration`) x "
-             "iterations / CG time.", "",
-             "| case | particles | rows in PPE nnz | neighbours | explicit | assemble | cg | correct | guards | step "
-             "| CG it | CG GB/s | share of triad |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    cases = [("dam break ci (a/d = 12)", "dam_break", "ci", []),
-             ("dam break peer (d = 1 cm)", "dam_break", "peer", [])]
+    fp = 4 if args.precision == "f32" else 8
+    warm, steps = (3, 3) if args.quick else (20, 10)
+    lines = [f"Taichi triad (float64, 3 x {n_triad * 8 >> 20} MiB), this process: **{bw:.1f} GB/s**.", "",
+             f"Per-stage wall time per step (ms, mean over {steps} steps after {warm} warm-up steps; the tank "
+             "starts at rest, so these are the first hundredths of a second of the collapse), {args.precision}. CG GB/s: "
+             "compulsory bytes of one fused iteration (`cg_bytes_per_iteration`: each array once, the gathered "
+             "vector once) x iterations / CG time. CG tolerance 1e-6 (relative residual).", "",
+             "| case | particles (water) | rows with neighbours | PPE nnz | neighbours | explicit | assemble | cg "
+             "| correct | guards | step | CG it | ms per CG it | CG GB/s | share of triad |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    cases = SPEED_CASES[:2] if args.quick else SPEED_CASES
     for label, name, preset, over in cases:
         sc = scene.load(name)
         cfg = sc.config(preset, over)
         with Simulation(cfg, sc.build(cfg)) as sim:
-            for _ in range(10):
+            for _ in range(warm):
                 sim.advance()
             timers, its = {}, 0
-            steps = 3 if args.quick else 10
             for _ in range(steps):
                 its += sim.advance(timers)["cg_iterations"]
             n, nnz = sim.particles.n, sim.solver.nnz
+            rows = int((sim.neighbors.count.to_numpy()[:n] > 0).sum())
+            water = sim.fluid_count
         ms = {k: 1e3 * v / steps for k, v in timers.items()}
-        gbs = cg_bytes_per_iteration(n, nnz) * its / timers["cg"] / 1e9
+        gbs = cg_bytes_per_iteration(n, nnz, fp) * its / timers["cg"] / 1e9
         total = sum(ms.values())
-        lines.append(f"| {label} | {n} | {nnz} | {ms['neighbours']:.1f} | {ms['explicit']:.1f} | "
+        lines.append(f"| {label} | {n} ({water}) | {rows} | {nnz} | {ms['neighbours']:.1f} | {ms['explicit']:.1f} | "
                      f"{ms['assemble']:.1f} | {ms['cg']:.1f} | {ms['correct']:.1f} | {ms['guards']:.1f} | "
-                     f"{total:.1f} | {its / steps:.1f} | {gbs:.1f} | {100 * gbs / bw:.0f} % |")
+                     f"{total:.1f} | {its / steps:.1f} | {ms['cg'] * steps / max(its, 1):.2f} | {gbs:.1f} | "
+                     f"{100 * gbs / bw:.0f} % |")
+        if label == SPEED_CASES[2][0]:
+            big = (n, total, ms["cg"], its / steps, label)
+        last = (n, total, ms["cg"], its / steps, label)
+    for n, total, cg, it, label in ([] if args.quick else [big, last]):
+        lines += ["", f"{label}, against the naive step ({NAIVE['particles']} particles, {NAIVE['step_s']} s a step, CG "
+                  f"{100 * NAIVE['cg_share']:.0f} % of it at {NAIVE['cg_iterations']} iterations, the speed "
+                  f"issue's figure on this kind of machine, not rerun here): {n} particles, "
+                  f"{total / 1e3:.2f} s a step, **{NAIVE['step_s'] * 1e3 / total:.2f}x** faster; CG "
+                  f"{cg / 1e3:.2f} s at {it:.0f} iterations ({NAIVE['step_s'] * NAIVE['cg_share'] / NAIVE['cg_iterations'] * 1e3:.1f}"
+                  f" vs {cg / it:.1f} ms an iteration)."]
     append(args.file, "Speed: per-stage time and CG bandwidth", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
@@ -327,6 +366,104 @@ def bench_channel(args) -> None:
     append(args.file, "Channel: speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
+#: the speed issue's peer table: the peer tank (54,000 water particles, 0.4 s) on this kind of
+#: machine, 2 threads: (solver, simulated s per wall hour, front error vs Martin & Moyce or None)
+PEERS = [("SPlisHSPlasH DFSPH", 40.7, (0.08, 0.10)), ("SPH_Taichi DFSPH", 8.2, None),
+         ("PySPH WCSPH", 1.9, None), ("DualSPHysics CPU", 1.4, None), ("PolyMPS (27k particles)", 1.0, None)]
+
+#: (label, numerics overrides) of the dam-break sweep of ``tmps bench tradeoff`` (a/d = 12 unless given)
+TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {}),
+                      ("a/d 20", {"spacing": A_DAM / 20}), ("a/d 12, cg_tol 1e-5", {"cg_tol": 1e-5}),
+                      ("a/d 12, cg_tol 1e-4", {"cg_tol": 1e-4}), ("a/d 12, courant 0.3", {"courant": 0.3}),
+                      ("a/d 12, courant 0.4", {"courant": 0.4}), ("a/d 12, re_lap 2.1", {"re_laplacian": 2.1})]
+TRADEOFF_PEER = [("peer (defaults)", {})]
+
+
+def _tradeoff_row(sc, preset, label, num):
+    from . import runner
+
+    cfg = sc.config(preset, [{"numerics": num, "output": {"vtu": False}}])
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            info = runner.run(sc, cfg, tmp, progress=False)
+        except TmpsError as err:  # a setting that blows up is a result too
+            return dict(label=label, failed=str(err).splitlines()[0][:90])
+    s = info["summary"]
+    return dict(label=label, particles=info["particles"]["total"], steps=info["steps"], wall=info["wall_s"],
+                pps=info["particle_steps_per_s"], sim_per_hour=info["t"] / info["wall_s"] * 3600,
+                cg=info["cg_iterations_mean"], err=s["front_rms_error_martin_moyce"], t=info["t"])
+
+
+def plot_tradeoff(rows_db, rows_peer, path) -> None:
+    """Error on x, wall time on y: the dam-break sweep, and the peer tank with the peers drawn in."""
+    from .report import figure, save_figure
+
+    fig = figure(figsize=(11, 4.5))
+    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    for r in rows_db:
+        if "err" in r:
+            ax1.plot(100 * r["err"], r["wall"], "o", color="C0")
+            ax1.annotate(r["label"], (100 * r["err"], r["wall"]), fontsize=7, xytext=(4, 2),
+                         textcoords="offset points")
+    ax1.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time (s)", yscale="log",
+            title="dam break (a = 5.7 cm, to T = 3.5): resolution and solver settings")
+    for r in rows_peer:
+        if "err" in r:
+            wall = 0.4 / r["sim_per_hour"] * 3600
+            ax2.plot(100 * r["err"], wall, "o", color="C0")
+            ax2.annotate("tmps: " + r["label"], (100 * r["err"], wall), fontsize=7, xytext=(4, 2),
+                         textcoords="offset points")
+    xr = ax2.get_xlim()
+    for k, (name, rate, err) in enumerate(PEERS):
+        wall = 0.4 / rate * 3600
+        if err is None:  # no error given: a line at its wall time
+            ax2.axhline(wall, color=f"C{k + 1}", ls=":", lw=1)
+            ax2.annotate(f"{name} (error not given)", (xr[0], wall), fontsize=7, color=f"C{k + 1}",
+                         xytext=(2, 2), textcoords="offset points")
+        else:
+            ax2.errorbar(100 * sum(err) / 2, wall, xerr=100 * (err[1] - err[0]) / 2, fmt="s", color=f"C{k + 1}")
+            ax2.annotate(name, (100 * sum(err) / 2, wall), fontsize=7, color=f"C{k + 1}", xytext=(4, -10),
+                         textcoords="offset points")
+    ax2.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time for 0.4 s simulated (s)",
+            yscale="log", title="peer tank (54,000 water particles), 2 CPU threads")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def bench_tradeoff(args) -> None:
+    """Speed against error: the dam break over resolutions and solver settings, and the peer tank,
+    as a table and a plot (``docs/speed_vs_error.png``) with the peers' figures drawn in."""
+    from . import backend, scene
+    from .io.atomic import write_json
+
+    backend.init(args.arch, "f64")
+    sc = scene.load("dam_break")
+    db = [_tradeoff_row(sc, "ci", label, num) for label, num in (TRADEOFF_DAM_BREAK[:2] if args.quick
+                                                                 else TRADEOFF_DAM_BREAK)]
+    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, num) for label, num in TRADEOFF_PEER]
+    out = Path(args.plot)
+    write_json(out.with_suffix(".json"), {"dam_break": db, "peer": peer, "peers": PEERS})
+    plot_tradeoff(db, peer, out)
+    head = ("| case | setting | particles | steps | wall s | particle-steps/s | sim s per wall h | mean CG it | "
+            "front RMS err vs M&M |")
+    lines = [f"Error on x, wall time on y: `{out}` (its numbers in `{out.with_suffix('.json')}`). Dam break: "
+             "the `ci` physics (a = 5.7 cm, quasi-2D) to T = 3.5; peer tank: `dam_break --preset peer`, 0.4 s. "
+             "f64; wall time includes kernel compilation.", "", head, "|---|---|---|---|---|---|---|---|---|"]
+    for case, rows in (("dam break", db), ("peer tank", peer)):
+        for r in rows:
+            if "failed" in r:
+                lines.append(f"| {case} | {r['label']} | failed: {r['failed'].replace('|', '/')} |||||||")
+                continue
+            lines.append(f"| {case} | {r['label']} | {r['particles']} | {r['steps']} | {r['wall']:.1f} | "
+                         f"{r['pps']:.3g} | {r['sim_per_hour']:.3g} | {r['cg']:.1f} | {100 * r['err']:.1f} % |")
+    lines += ["", "The peers on the peer tank (the speed issue's table, same kind of machine, 2 threads):", "",
+              "| solver | sim s per wall h | front error |", "|---|---|---|"]
+    for name, rate, err in PEERS:
+        e = "not given" if err is None else f"{100 * err[0]:.0f}-{100 * err[1]:.0f} % ahead"
+        lines.append(f"| {name} | {rate} | {e} |")
+    append(args.file, "Speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
 def main(args) -> int:
     what = args.what
     if what in ("precision", "all"):
@@ -341,4 +478,6 @@ def main(args) -> int:
         bench_speed(args)
     if what in ("channel", "all"):
         bench_channel(args)
+    if what in ("tradeoff", "all"):
+        bench_tradeoff(args)
     return 0

@@ -16,7 +16,7 @@ import numpy as np
 from . import backend
 from . import bodies as bodies_mod
 from .abrasion import Bed, lattice_uv
-from .config import Config, derive
+from .config import Config, check_bed_reach, derive
 from .errors import ConfigError
 from .gravel import quat_matrix
 from .inflow import Inflow, InflowSpec
@@ -104,6 +104,8 @@ class Simulation:
                 f"numerics.precision = {cfg.numerics.precision!r} but Taichi runs {state['precision']}; "
                 "start a new process (tmps run sets it from the config)"
             )
+        if layout.erodible is not None and layout.erodible.any():
+            check_bed_reach(cfg)
         self.cfg = cfg
         self.derived = d = derive(cfg)
         self.layout = layout

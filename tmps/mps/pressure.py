@@ -21,7 +21,8 @@ would count it twice). ``alpha`` is the artificial
 compressibility of the issue's textbook form (units 1/Pa); ``gamma`` relaxes
 the density error. The matrix is symmetric (a_ij = a_ji) and, with a
 Dirichlet particle in every connected group or alpha > 0, positive
-definite, so CG applies. Rows are stored compactly (only real entries).
+definite, so CG applies. Row i holds only its real entries, in the slots of
+neighbour row i (written in one pass).
 
 The solve is Jacobi-preconditioned CG on the unknowns of the solved
 particles, warm-started from the last pressure, stopped at a relative
@@ -44,17 +45,17 @@ READBACK_EVERY = 8
 
 
 @ti.kernel
-def _assemble(fill: ti.template(), mixed: ti.template(), n: ti.i32, dyn: ti.template(),
-              info: ti.template(), nd: ti.template(), surface: ti.template(),
-              nb_start: ti.template(), nb_j: ti.template(), re_lap: float, re_n: float,
-              lap_coef: float, n0: float, rho: float, dt: float, alpha: float, gamma: float,
-              ratio: float, diag: ti.template(), rhs: ti.template(), mcount: ti.template(),
-              mstart: ti.template(), mcol: ti.template(), mval: ti.template()):
+def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
+              surface: ti.template(), nb_start: ti.template(), nb_j: ti.template(), re_lap: float,
+              re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float, gamma: float,
+              ratio: float, diag: ti.template(), rhs: ti.template(), mstart: ti.template(),
+              mcount: ti.template(), mcol: ti.template(), mval: ti.template()) -> ti.i32:
+    """One pass: row i's entries go to the first ``mcount[i]`` slots of its neighbour row (they are
+    a subset of the neighbours), from ``mstart[i] = nb_start[i]``; returns the entry count."""
+    nnz = 0
     for i in range(n):
         m = 0
-        base = 0
-        if ti.static(fill):
-            base = mstart[i]
+        base = nb_start[i]
         dg = 1.0
         b = 0.0
         if in_solve(info[i].kind) and surface[i] == 0:
@@ -71,9 +72,8 @@ def _assemble(fill: ti.template(), mixed: ti.template(), n: ti.i32, dyn: ti.temp
                     if a > 0.0:
                         dg += a
                         if surface[j] == 0:
-                            if ti.static(fill):
-                                mcol[base + m] = j
-                                mval[base + m] = -a
+                            mcol[base + m] = j
+                            mval[base + m] = -a
                             m += 1
                     if ti.static(mixed):
                         w = weight(r, re_n)
@@ -82,11 +82,21 @@ def _assemble(fill: ti.template(), mixed: ti.template(), n: ti.i32, dyn: ti.temp
             b = gamma * rho / (dt * dt) * (nd[i] - n0) / n0
             if ti.static(mixed):
                 b -= rho / dt * 3.0 / n0 * div
-        if ti.static(not fill):
-            mcount[i] = m
-        else:
-            diag[i] = dg
-            rhs[i] = b
+        mstart[i] = base
+        mcount[i] = m
+        nnz += m
+        diag[i] = dg
+        rhs[i] = b
+    return nnz
+
+
+@ti.kernel
+def _compact(n: ti.i32, start_in: ti.template(), count: ti.template(), col_in: ti.template(),
+             val_in: ti.template(), start: ti.template(), col: ti.template(), val: ti.template()):
+    for i in range(n):
+        for m in range(count[i]):
+            col[start[i] + m] = col_in[start_in[i] + m]
+            val[start[i] + m] = val_in[start_in[i] + m]
 
 
 @ti.kernel
@@ -183,14 +193,17 @@ class PressureSolver:
         self.aq = ti.field(float)
         self.mcount = ti.field(ti.i32)
         self.mstart = ti.field(ti.i32)
+        self.rstart = ti.field(ti.i32)   # row starts in the assembly slots (those of the neighbour list)
         self.msums = ti.field(ti.i32)
-        place_soa(fb, capacity, self.diag, self.rhs, self.r, self.z, self.q, self.aq, self.mcount)
+        place_soa(fb, capacity, self.diag, self.rhs, self.r, self.z, self.q, self.aq, self.rstart, self.mcount)
         fb.dense(ti.i, capacity + 1).place(self.mstart)
         fb.dense(ti.i, block_count(capacity) + 1).place(self.msums)
         self.cg = CGScalars.field()
         fb.place(self.cg)
         self._tree = fb.finalize()
         self._slot_tree = None
+        self._scratch_tree = None
+        self.scratch = 0
         self._alloc_slots(slots)
         self.nnz = 0
 
@@ -204,19 +217,33 @@ class PressureSolver:
         place_soa(fb, self.slots, self.mcol, self.mval)
         self._slot_tree = fb.finalize()
 
+    def _alloc_scratch(self, slots: int):
+        if self._scratch_tree is not None:
+            self._scratch_tree.destroy()
+        self.scratch = int(slots)
+        fb = ti.FieldsBuilder()
+        self.tcol = ti.field(ti.i32)
+        self.tval = ti.field(float)
+        place_soa(fb, self.scratch, self.tcol, self.tval)
+        self._scratch_tree = fb.finalize()
+
     def assemble(self, p, nl, d, rho: float, dt: float, num, ratio: float = 1.0) -> None:
-        """Build the matrix rows and right-hand side at the predicted state (``ratio``: rho_s/rho_l)."""
-        mixed = num.source == "mixed"
-        args = (p.n, p.dyn, p.info, p.nd, p.surface, nl.start, nl.j, d.re_lap, d.re_n, d.lap_coef,
-                d.n0, rho, dt, num.compressibility, num.relaxation, ratio, self.diag, self.rhs, self.mcount,
-                self.mstart, self.mcol, self.mval)
-        _assemble(False, mixed, *args)
+        """Build the matrix rows and right-hand side at the predicted state (``ratio``: rho_s/rho_l).
+
+        One pass writes row i into the slots of neighbour row i (its entries are a subset of
+        the neighbours); a scan and a copy then pack the rows, so each CG iteration streams
+        only real entries.
+        """
+        if self.scratch < nl.total:
+            self._alloc_scratch(nl.slots)
+        nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, p.surface, nl.start, nl.j,
+                            d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, num.compressibility,
+                            num.relaxation, ratio, self.diag, self.rhs, self.rstart, self.mcount,
+                            self.tcol, self.tval))
         exclusive_scan(self.mcount, p.n, self.mstart, self.msums)
-        nnz = int(self.mstart[p.n])
         if nnz > self.slots:
             self._alloc_slots(int(nnz * 1.25) + 1)
-            args = args[:-2] + (self.mcol, self.mval)
-        _assemble(True, mixed, *args)
+        _compact(p.n, self.rstart, self.mcount, self.tcol, self.tval, self.mstart, self.mcol, self.mval)
         self.nnz = nnz
 
     def solve(self, p, tol: float, max_iter: int, clamp_negative: bool) -> tuple[int, float]:
@@ -252,5 +279,6 @@ class PressureSolver:
 
     def destroy(self) -> None:
         self._tree.destroy()
-        if self._slot_tree is not None:
-            self._slot_tree.destroy()
+        for tree in (self._slot_tree, self._scratch_tree):
+            if tree is not None:
+                tree.destroy()
