@@ -10,7 +10,7 @@ from helpers import particles_from
 
 @ti.kernel
 def _fill_poisson(n: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: ti.template(),
-                  mval: ti.template(), rhs: ti.template(), b: ti.template()):
+                  mval: ti.template(), rhs: ti.template(), b: ti.template(), members: ti.template()):
     # 1D Dirichlet Laplacian with a varying diagonal shift: A = tridiag(-1, 2 + s_i, -1), SPD
     for i in range(n):
         diag[i] = 2.0 + 0.5 * (i % 3)
@@ -21,6 +21,7 @@ def _fill_poisson(n: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: t
         mcol[base + 1] = ti.min(i + 1, n - 1)
         mval[base + 1] = -1.0 if i < n - 1 else 0.0
         rhs[i] = b[i]
+        members[i] = i
     mstart[n] = 2 * n
 
 
@@ -34,7 +35,8 @@ def test_jacobi_pcg_solves_known_spd_system():
     solver = PressureSolver(n, 2 * n)
     bf = ti.field(float, shape=n)
     bf.from_numpy(b.astype(p.dyn.p.to_numpy().dtype))
-    _fill_poisson(n, solver.diag, solver.mstart, solver.mcol, solver.mval, solver.rhs, bf)
+    _fill_poisson(n, solver.diag, solver.mstart, solver.mcol, solver.mval, solver.rhs, bf, solver.members)
+    solver.rows = n  # every particle an unknown
     it, res = solver.solve(p, 1e-10, 10 * n, clamp_negative=False)
     x = p.dyn.p.to_numpy()
     dtype_eps = np.finfo(x.dtype).eps

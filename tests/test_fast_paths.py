@@ -36,3 +36,35 @@ def test_skipping_idle_walls_changes_nothing():
     np.testing.assert_allclose(fast["p"], plain["p"], rtol=0, atol=1e-7 * pmax)
     walls = plain["kind"] == Kind.WALL
     assert (plain["p"][walls] > 0).any()  # the walls under the water carry pressure in both
+
+
+def test_float32_matrix_solves_within_the_tolerance():
+    # one PPE of the ci dam break 60 steps in (the surge under way), solved three ways from the
+    # same start: a tight reference (full precision, tol 1e-11), the default tolerance 1e-6 with
+    # full-precision entries, and 1e-6 with float32 entries. The float32 entries perturb A by
+    # 6e-8 per entry, so their solution must sit as close to the reference as the tolerance's own
+    # (bound: 2x the full-precision error, plus 1e-7 of the peak for the float32 floor)
+    from tmps.mps.pressure import PressureSolver
+
+    sc = scene.load("dam_break")
+    cfg = sc.config("ci")
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        for _ in range(60):
+            sim.advance()
+        p, nl, d, num = sim.particles, sim.neighbors, sim.derived, cfg.numerics
+        p0 = p.dyn.p.to_numpy()
+        got = {}
+        for label, matrix, tol in (("ref", "full", 1e-11), ("full", "full", 1e-6), ("f32", "f32", 1e-6)):
+            solver = PressureSolver(p.capacity, nl.slots, matrix)
+            p.dyn.p.from_numpy(p0)
+            solver.assemble(p, nl, d, cfg.fluid.density, sim.dt, num)
+            it, res = solver.solve(p, tol, 5000, clamp_negative=False)
+            assert res < tol
+            got[label] = (p.dyn.p.to_numpy()[: p.n], it)
+            solver.destroy()
+    ref = got["ref"][0]
+    peak = np.abs(ref).max()
+    err_full = np.abs(got["full"][0] - ref).max()
+    err_f32 = np.abs(got["f32"][0] - ref).max()
+    assert err_f32 <= 2 * err_full + 1e-7 * peak, (err_f32 / peak, err_full / peak)
+    assert got["f32"][1] <= got["full"][1] + 3  # as many iterations, give or take round-off

@@ -42,8 +42,9 @@ def test_neighbor_list_equals_brute_force(grid_name, reach):
     grid = GRIDS[grid_name](GridSpec(lo, hi, r, reach), len(x))
     grid.bin(p)
     nl = NeighborList(len(x), 10, width=4)  # deliberately too small: the rows and the list must grow
-    nl.build(grid, p, r)
+    nl.build(grid, p, r, 0.6 * r)
     start, j = nl.to_csr(p.n)
+    near_end = nl.near_end.to_numpy()[: p.n]
     a = p.to_numpy(("x", "id", "kind"))
     # the sort is a permutation that keeps each particle's id with its position
     assert sorted(a["id"].tolist()) == ids.tolist()
@@ -53,6 +54,12 @@ def test_neighbor_list_equals_brute_force(grid_name, reach):
     # every pair within r is found, none beyond it, none twice (clamped edge cells included)
     assert got == want
     assert len(j) == len(want)
+    # each row lists its neighbours within r_near first, then the rest: the near kernels read a prefix
+    xs = a["x"]
+    for i in range(p.n):
+        dist = np.linalg.norm(xs[j[start[i]:start[i + 1]]] - xs[i], axis=1)
+        k = near_end[i] - start[i]
+        assert (dist[:k] < 0.6 * r).all() and (dist[k:] >= 0.6 * r).all()
     for obj in (nl, grid, p):
         obj.destroy()
 

@@ -55,14 +55,14 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     x = p.to_numpy(("x",))["x"]
     assert interior.sum() > 0
     # number density of a particle with its full lattice: n0, to round-off
-    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, re * d, n0, 0.97, p.nd, p.surface)
+    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0.97, p.nd, p.surface)
     nd = p.nd.to_numpy()[: p.n]
     np.testing.assert_allclose(nd[interior], n0, rtol=1e-10)
     # gradient of a linear field is exact on the full lattice (sum r r^T w / r^2 = n0/3 I)
     a = np.array([3.0, -2.0, 0.5])
     fdt = x.dtype
     p.dyn.p.from_numpy((x @ a).astype(fdt))
-    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.j, re * d, n0, 0, p.phat, p.acc)
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0, p.phat, p.acc)
     g = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(g[interior], np.broadcast_to(a, g[interior].shape), rtol=1e-9, atol=1e-9)
     # Laplacian of |x|^2 is 2 D0 = 6, exactly, for the lambda of eq. (9)

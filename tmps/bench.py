@@ -292,7 +292,7 @@ def bench_speed(args) -> None:
     warm, steps = (3, 3) if args.quick else (20, 10)
     lines = [f"Taichi triad (float64, 3 x {n_triad * 8 >> 20} MiB), this process: **{bw:.1f} GB/s**.", "",
              f"Per-stage wall time per step (ms, mean over {steps} steps after {warm} warm-up steps; the tank "
-             "starts at rest, so these are the first hundredths of a second of the collapse), {args.precision}. CG GB/s: "
+             f"starts at rest, so these are the first hundredths of a second of the collapse), {args.precision}. CG GB/s: "
              "compulsory bytes of one fused iteration (`cg_bytes_per_iteration`: each array once, the gathered "
              "vector once) x iterations / CG time. CG tolerance 1e-6 (relative residual).", "",
              "| case | particles (water) | rows with neighbours | PPE nnz | neighbours | explicit | assemble | cg "

@@ -244,7 +244,7 @@ def gravel_pair(dyn, info, i, j, dist):
 
 @ti.kernel
 def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-            nb_j: ti.template(), binfo: ti.template(), work: ti.template(), dist: float,
+            nb_end: ti.template(), nb_j: ti.template(), binfo: ti.template(), work: ti.template(), dist: float,
             restitution: float, m_p: float, dv: ti.template()):
     """Gravel-gravel: approaching solid pairs of two bodies closer than ``dist`` exchange the
     two-body impulse (1 + e) mu v_n, shared over the body's approaching pairs."""
@@ -252,7 +252,7 @@ def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(),
         work[b].pairs = 0
     for i in range(n):
         if info[i].kind == SOLID:
-            for k in range(nb_start[i], nb_start[i + 1]):
+            for k in range(nb_start[i], nb_end[i]):
                 vn, _ = gravel_pair(dyn, info, i, nb_j[k], dist)
                 if vn > 0.0:
                     work[info[i].body].pairs += 1
@@ -260,7 +260,7 @@ def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(),
         dvi = ti.Vector([0.0, 0.0, 0.0])
         if info[i].kind == SOLID:
             a = info[i].body
-            for k in range(nb_start[i], nb_start[i + 1]):
+            for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
                 vn, e = gravel_pair(dyn, info, i, j, dist)
                 if vn > 0.0:
@@ -295,7 +295,7 @@ def rigidify(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template()
 
 @ti.kernel
 def repel(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-          nb_j: ti.template(), state: ti.template(), binfo: ti.template(), work: ti.template(),
+          nb_end: ti.template(), nb_j: ti.template(), state: ti.template(), binfo: ti.template(), work: ti.template(),
           log: ti.template(), dist: float, alpha: float, t: float, d: float, dt: float):
     """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it."""
     for b in range(nbodies):
@@ -307,7 +307,7 @@ def repel(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
         if info[i].kind == SOLID:
             b = info[i].body
             xi = rigid_position(state, info, i)
-            for k in range(nb_start[i], nb_start[i + 1]):
+            for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
                 if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
                     work[b].normal += info[j].normal
@@ -358,7 +358,7 @@ def integrate(nbodies: ti.i32, state: ti.template(), binfo: ti.template(), dt: f
 
 @ti.kernel
 def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-          nb_j: ti.template(), state: ti.template(), binfo: ti.template(), work: ti.template(), d: float):
+          nb_end: ti.template(), nb_j: ti.template(), state: ti.template(), binfo: ti.template(), work: ti.template(), d: float):
     """Solid particles follow their body; then the wall guard (no particle centre less than
     d/2 above a wall particle's face plane, the fluid's rule)."""
     for i in range(n):
@@ -373,7 +373,7 @@ def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
     for i in range(n):
         if info[i].kind == SOLID:
             b = info[i].body
-            hmin, nrm, _vw = nearest_face(dyn, info, nb_start, nb_j, i, d)
+            hmin, nrm, _vw = nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d)
             if hmin < 0.5 * d:
                 ti.atomic_max(work[b].push, 0.5 * d - hmin)
                 work[b].push_dir += (0.5 * d - hmin) * nrm
@@ -461,15 +461,15 @@ def set_bodies(start: ti.i32, m: ti.i32, c: ti.types.ndarray(), q: ti.types.ndar
 
 
 @ti.kernel
-def overlap(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(), nb_j: ti.template(),
-            d: float) -> ti.types.vector(3, ti.i32):
+def overlap(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(), nb_end: ti.template(),
+            nb_j: ti.template(), d: float) -> ti.types.vector(3, ti.i32):
     """(pairs too close, first solid particle, its partner) for the placement check: a solid particle
     closer than 0.9 d to a wall, dummy or another body's particle, or than 0.5 d to a fluid one."""
     bad = 0
     first = n
     for i in range(n):
         if info[i].kind == SOLID:
-            for k in range(nb_start[i], nb_start[i + 1]):
+            for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
                 lim = 0.9 * d
                 if info[j].kind == FLUID:
@@ -481,7 +481,7 @@ def overlap(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.tem
     partner = -1
     for i in range(n):
         if i == first:
-            for k in range(nb_start[i], nb_start[i + 1]):
+            for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
                 lim = 0.9 * d
                 if info[j].kind == FLUID:

@@ -74,6 +74,9 @@ class Numerics:
                                       doc="K&O collision: pairs closer than this approach no further (0 turns it off)")
     collision_restitution: float = param(0.2, "", 0.0, 1.0, doc="restitution of the K&O particle collision")
     cg_tol: float = param(1e-6, "", 1e-14, 1e-1, doc="Jacobi-PCG relative residual |r| / |b|")
+    matrix_precision: str = param("f32", choices=("f32", "full"),
+                                  doc="storage of the PPE matrix's off-diagonal entries: float32 (a third less "
+                                  "CG traffic in f64 runs, error far inside cg_tol's) or the run's precision")
     cg_max_iter: int = param(2000, "", 1, 100000, doc="Jacobi-PCG iteration cap (not converging stops the run)")
     precision: str = param("f64", choices=("f32", "f64"), doc="floating-point precision of every field")
 
@@ -275,6 +278,7 @@ class Derived:
     lam: float           # lambda of the Laplacian (eq. 9), m^2
     lap_coef: float      # 2 D0 / (n0_lap lambda), 1/m^2
     r_list: float        # neighbour-list radius = max(re) + skin
+    r_near: float        # its near part: max(re_density, contact, 1.5 wall face) + skin
     dt_visc: float       # viscous limit on dt (inf when nu = 0)
     dt_force: float      # body-force limit on dt
     gravity: tuple
@@ -303,6 +307,7 @@ def derive(cfg: Config) -> Derived:
         lam=lam,
         lap_coef=2.0 * 3 / (n0_lap * lam),
         r_list=(max(num.re_density, num.re_laplacian) + num.neighbor_skin) * d,
+        r_near=(max(num.re_density, cfg.solid.contact_distance, 1.5) + num.neighbor_skin) * d,
         dt_visc=(num.viscous_number * d * d / nu) if nu > 0 else math.inf,
         dt_force=(num.force_number * math.sqrt(d / gmag)) if gmag > 0 else math.inf,
         gravity=tuple(g),

@@ -19,7 +19,9 @@ boundary cell (the stability guard reports it).
 only count toward their neighbours' density) and, on request, idle wall
 particles (no water or gravel near: free-surface, p = 0, with or without a
 row), the indices of all particles within ``r_list`` (itself excluded) as
-CSR rows ``start[i] .. start[i+1]-1`` of ``j``, built in one search pass.
+CSR rows ``start[i] .. start[i+1]-1`` of ``j``, built in one search pass;
+those within the shorter ``r_near`` (number density, gradient, contacts:
+re_n + skin) come first, up to ``near_end[i]``.
 The list grows (a new SNode tree) when it overflows.
 """
 
@@ -107,6 +109,22 @@ def _dest_dense(n: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.t
 
 
 @ti.func
+def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
+    """Store neighbour j of a row (near ones from the front of its padded row, the rest from the
+    back, while the row fits); returns the row's new (near, total) counts."""
+    if r2ij < r2:
+        if m < width:
+            if r2ij < r2_near:
+                pad[base + mn] = j
+            else:
+                pad[base + width - 1 - (m - mn)] = j
+        if r2ij < r2_near:
+            mn += 1
+        m += 1
+    return mn, m
+
+
+@ti.func
 def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
     """A wall particle with no water or gravel in the cells around it (so none within r_list)."""
     idle = False
@@ -122,11 +140,12 @@ def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
 
 @ti.kernel
 def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.template(),
-                 movers: ti.template(), skip_idle: ti.i32, r2: float, lo: f64x3, inv_h: float,
-                 dims: ivec3, reach: ti.template(), width: ti.i32, nb_count: ti.template(),
-                 pad: ti.template()) -> ti.i32:
-    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]`` (the first
-    ``width``), their number into ``nb_count``; returns the largest row.
+                 movers: ti.template(), skip_idle: ti.i32, r2: float, r2_near: float, lo: f64x3,
+                 inv_h: float, dims: ivec3, reach: ti.template(), width: ti.i32, nb_count: ti.template(),
+                 nb_near: ti.template(), pad: ti.template()) -> ti.i32:
+    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]``, those within
+    sqrt(r2_near) from the front, the others from the back (while the row fits its ``width``);
+    their numbers into ``nb_count`` and ``nb_near``; returns the longest row.
 
     Particles are sorted by cell with z fastest, so the ``2 reach + 1`` cells of one (x, y)
     column are one contiguous slot range: ``(2 reach + 1)^2`` ranges per particle. Dummies get no
@@ -138,6 +157,7 @@ def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.t
         xi = dyn[i].x
         ci = cell_of(xi, lo, inv_h, dims)
         m = 0
+        mn = 0
         base = i * width
         skip = info[i].kind == DUMMY
         if not skip and skip_idle != 0:
@@ -151,11 +171,10 @@ def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.t
                     first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
                     last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
                     for j in range(first, last):
-                        if j != i and (dyn[j].x - xi).norm_sqr() < r2:
-                            if m < width:
-                                pad[base + m] = j
-                            m += 1
+                        if j != i:
+                            mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
         nb_count[i] = m
+        nb_near[i] = mn
         ti.atomic_max(longest, m)
     return longest
 
@@ -187,10 +206,11 @@ class DenseGrid:
         _dest_dense(p.n, p.cell, p.rank, self.start, self.dest)
         reorder(p.n, p.dyn, p.info, p.dyn_sorted, p.info_sorted, self.dest)
 
-    def pairs(self, p, r_list: float, nl, skip_idle: bool) -> int:
+    def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
         return int(_pairs_dense(p.n, p.dyn, p.info, self.start, self.movers, int(skip_idle), r_list * r_list,
-                                lo, inv_h, dims, self.spec.reach, nl.width, nl.count, nl.pad))
+                                r_near * r_near, lo, inv_h, dims, self.spec.reach, nl.width, nl.count, nl.near,
+                                nl.pad))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -211,14 +231,15 @@ def _bin_sparse(n: ti.i32, dyn: ti.template(), lists: ti.template(), lo: f64x3, 
 
 @ti.kernel
 def _pairs_sparse(n: ti.i32, dyn: ti.template(), info: ti.template(), lists: ti.template(), r2: float,
-                  lo: f64x3, inv_h: float, dims: ivec3, reach: ti.template(), width: ti.i32,
-                  nb_count: ti.template(), pad: ti.template()) -> ti.i32:
+                  r2_near: float, lo: f64x3, inv_h: float, dims: ivec3, reach: ti.template(), width: ti.i32,
+                  nb_count: ti.template(), nb_near: ti.template(), pad: ti.template()) -> ti.i32:
     """As :func:`_pairs_dense` over the per-cell lists (every non-dummy particle gets a row)."""
     longest = 0
     for i in range(n):
         xi = dyn[i].x
         ci = cell_of(xi, lo, inv_h, dims)
         m = 0
+        mn = 0
         base = i * width
         if info[i].kind != DUMMY:
             for ox, oy, oz in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, reach + 1)):
@@ -226,11 +247,10 @@ def _pairs_sparse(n: ti.i32, dyn: ti.template(), info: ti.template(), lists: ti.
                 if (c >= 0).all() and (c < dims).all():
                     for k in range(ti.length(lists.parent(), c)):
                         j = lists[c[0], c[1], c[2], k]
-                        if j != i and (dyn[j].x - xi).norm_sqr() < r2:
-                            if m < width:
-                                pad[base + m] = j
-                            m += 1
+                        if j != i:
+                            mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
         nb_count[i] = m
+        nb_near[i] = mn
         ti.atomic_max(longest, m)
     return longest
 
@@ -254,10 +274,10 @@ class SparseGrid:
         lo, inv_h, dims = self.spec.args()
         _bin_sparse(p.n, p.dyn, self.lists, lo, inv_h, dims)
 
-    def pairs(self, p, r_list: float, nl, skip_idle: bool) -> int:
+    def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
-        return int(_pairs_sparse(p.n, p.dyn, p.info, self.lists, r_list * r_list, lo, inv_h, dims,
-                                 self.spec.reach, nl.width, nl.count, nl.pad))
+        return int(_pairs_sparse(p.n, p.dyn, p.info, self.lists, r_list * r_list, r_near * r_near, lo, inv_h,
+                                 dims, self.spec.reach, nl.width, nl.count, nl.near, nl.pad))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -270,11 +290,15 @@ GRIDS = {"dense": DenseGrid, "sparse": SparseGrid}
 
 
 @ti.kernel
-def _compact(n: ti.i32, count: ti.template(), start: ti.template(), pad: ti.template(), width: ti.i32,
-             j: ti.template()):
+def _compact(n: ti.i32, count: ti.template(), near: ti.template(), start: ti.template(), pad: ti.template(),
+             width: ti.i32, j: ti.template(), near_end: ti.template()):
     for i in range(n):
-        for m in range(count[i]):
-            j[start[i] + m] = pad[i * width + m]
+        base = i * width
+        for m in range(near[i]):
+            j[start[i] + m] = pad[base + m]
+        for m in range(near[i], count[i]):
+            j[start[i] + m] = pad[base + width - 1 - (m - near[i])]
+        near_end[i] = start[i] + near[i]
 
 
 class NeighborList:
@@ -296,9 +320,12 @@ class NeighborList:
     def _alloc_rows(self):
         fb = ti.FieldsBuilder()
         self.count = ti.field(ti.i32)
+        self.near = ti.field(ti.i32)
+        self.near_end = ti.field(ti.i32)
         self.start = ti.field(ti.i32)
         self.sums = ti.field(ti.i32)
-        fb.dense(ti.i, self.capacity).place(self.count)
+        for f in (self.count, self.near, self.near_end):
+            fb.dense(ti.i, self.capacity).place(f)
         fb.dense(ti.i, self.capacity + 1).place(self.start)
         fb.dense(ti.i, block_count(self.capacity) + 1).place(self.sums)
         self._rows_tree = fb.finalize()
@@ -321,20 +348,23 @@ class NeighborList:
         fb.dense(ti.i, self.capacity * self.width).place(self.pad)
         self._pad_tree = fb.finalize()
 
-    def build(self, grid, p, r_list: float, skip_idle: bool = False) -> int:
+    def build(self, grid, p, r_list: float, r_near: float | None = None, skip_idle: bool = False) -> int:
         """Fill the rows for the live particles; returns the number of pairs stored.
 
+        Each row lists its neighbours within ``r_near`` (default ``r_list``) first: those are
+        slots ``start[i] .. near_end[i]-1``, for the kernels of the shorter radius.
         ``skip_idle``: no rows for idle wall particles (dense grid only; see ``_pairs_dense``).
         """
-        longest = grid.pairs(p, r_list, self, skip_idle)
+        r_near = r_list if r_near is None else min(r_near, r_list)
+        longest = grid.pairs(p, r_list, r_near, self, skip_idle)
         if longest > self.width:  # a row overflowed its padding: widen and search again
             self._alloc_pad(int(longest * 1.25) + 1)
-            grid.pairs(p, r_list, self, skip_idle)
+            grid.pairs(p, r_list, r_near, self, skip_idle)
         exclusive_scan(self.count, p.n, self.start, self.sums)
         total = int(self.start[p.n])
         if total > self.slots:
             self._alloc_slots(int(total * 1.25) + 1)
-        _compact(p.n, self.count, self.start, self.pad, self.width, self.j)
+        _compact(p.n, self.count, self.near, self.start, self.pad, self.width, self.j, self.near_end)
         self.total = total
         return total
 

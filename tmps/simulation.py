@@ -135,7 +135,7 @@ class Simulation:
         per_particle = len(lattice_offsets(d.r_list / d.d))
         self.neighbors = NeighborList(n, int(1.3 * per_particle * n) + 64, width=int(1.5 * per_particle) + 8)
         per_row = len(lattice_offsets(cfg.numerics.re_laplacian))
-        self.solver = PressureSolver(n, int(1.3 * per_row * n) + 64)
+        self.solver = PressureSolver(n, int(1.3 * per_row * n) + 64, cfg.numerics.matrix_precision)
         self.t = 0.0
         self.step = 0
         self.last = {"cg_iterations": 0, "cg_residual": 0.0, "vmax": float(
@@ -176,7 +176,7 @@ class Simulation:
                               "surface must be one layer of a lattice")
         bed = Bed(surf, len(layout.x), uv)  # layout particle k has id k
         self.grid.bin(self.particles)
-        self.neighbors.build(self.grid, self.particles, self.derived.r_list)
+        self.neighbors.build(self.grid, self.particles, self.derived.r_list, self.derived.r_near)
         bed.attach(self.particles, self.neighbors, self.cfg.abrasion.radius * d * (1 + 1e-9), d)
         bed.set_room(self.lo, self.hi, d)
         return bed
@@ -275,9 +275,9 @@ class Simulation:
         """Refuse gravel placed into a wall, another gravel or (closer than d/2) the water."""
         p, d = self.particles, self.derived.d
         self.grid.bin(p)
-        self.neighbors.build(self.grid, p, self.derived.r_list)
+        self.neighbors.build(self.grid, p, self.derived.r_list, self.derived.r_near)
         bad, first, partner = (int(v) for v in bodies_mod.overlap(p.n, p.dyn, p.info, self.neighbors.start,
-                                                                  self.neighbors.j, d))
+                                                                  self.neighbors.near_end, self.neighbors.j, d))
         if bad:
             a = p.to_numpy(("x", "kind", "body"))
             what = {Kind.FLUID: "a water particle", Kind.WALL: "a wall particle", Kind.DUMMY: "a dummy wall particle",

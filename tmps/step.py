@@ -47,18 +47,18 @@ def advance(sim, timers: dict | None = None) -> dict:
 
     mixed = num.source == "mixed"
     sim.grid.bin(p)                                                  # sort by cell (dense) / bin (sparse)
-    nl.build(sim.grid, p, d.r_list, num.skip_idle_walls)             # CSR rows within max(re) + skin
+    nl.build(sim.grid, p, d.r_list, d.r_near, num.skip_idle_walls)  # CSR rows, the near part first
     mark("neighbours")
     if mixed:
-        ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
+        ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n^k and surface (mixed source)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.j, d.re_lap,
                           nu * d.lap_coef, g, dt, p.acc)             # u* = u + dt(nu lap u + g); x* += dt u*
     if num.collision_distance > 0:
-        ops.collision(p.n, p.dyn, p.info, nl.start, nl.j, num.collision_distance * d.d,
+        ops.collision(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, num.collision_distance * d.d,
                       num.collision_restitution, ratio, dt, p.dv)    # K&O: close pairs stop approaching
     if not mixed:
-        ops.number_density(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
+        ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n* and surface (density source)
     mark("explicit")
     sim.solver.assemble(p, nl, d, rho, dt, num, ratio)               # PPE rows + source term
@@ -66,22 +66,22 @@ def advance(sim, timers: dict | None = None) -> dict:
     it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter,
                                num.clamp_negative_pressure)          # Jacobi-PCG, warm start
     mark("cg")
-    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.j, d.re_n, d.n0,
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                           ops.GRADIENT_FORMS[num.gradient], p.phat, p.acc)  # grad p at x*
     ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho, ratio)           # u += -dt/rho_i grad p; x += dt u'
-    ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.j, d.d,
+    ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.d,
                      num.collision_restitution)                      # no fluid particle behind a wall face
     mark("correct")
     if sim.bodies.active:
         b, nb, contact = sim.bodies, sim.bodies.used, sol.contact_distance * d.d
-        rigid.collide(p.n, nb, p.dyn, p.info, nl.start, nl.j, b.info, b.work, contact,
+        rigid.collide(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.info, b.work, contact,
                       sol.gravel_restitution, sim.particle_mass_solid, p.dv)  # gravel-gravel impulses
         rigid.rigidify(p.n, nb, p.dyn, p.info, b.state, b.info, b.work,
                        sim.particle_mass_solid)                      # clusters -> rigid, same momentum
-        rigid.repel(p.n, nb, p.dyn, p.info, nl.start, nl.j, b.state, b.info, b.work, b.log,
+        rigid.repel(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.state, b.info, b.work, b.log,
                     contact, sol.repulsion, sim.t + dt, d.d, dt)     # eqs. 11-12: wall repulsion
         rigid.integrate(nb, b.state, b.info, dt)                     # centre, orientation (midpoint)
-        rigid.place(p.n, nb, p.dyn, p.info, nl.start, nl.j, b.state, b.info, b.work,
+        rigid.place(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.state, b.info, b.work,
                     d.d)                                             # particles follow; wall guard
         mark("gravel")
         if sim.bed is not None:

@@ -103,7 +103,7 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
 
 @ti.kernel
 def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-              nb_j: ti.template(), dist: float, restitution: float, ratio: float, dt: float,
+              nb_end: ti.template(), nb_j: ti.template(), dist: float, restitution: float, ratio: float, dt: float,
               dv: ti.template()):
     """K&O collision: pairs closer than ``dist`` that still approach exchange the
     normal momentum (1 + e) m_j / (m_i + m_j) of their relative velocity; a
@@ -118,7 +118,7 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
             xi = dyn[i].x
             vi = dyn[i].v
             mi = relative_density(ki, ratio)
-            for k in range(nb_start[i], nb_start[i + 1]):
+            for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
                 kj = info[j].kind
                 if ki == FLUID or kj == FLUID:
@@ -141,7 +141,7 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
 
 
 @ti.func
-def nearest_face(dyn, info, nb_start, nb_j, i, d):
+def nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d):
     """(h, n, v) of the wall or dummy particle j within 1.5 d of particle i with the smallest height
     h = (x_i - x_j) . n_j along its normal, and its velocity (a moving wall: the inflow's piston);
     (d/2, 0, 0) when none is lower than d/2."""
@@ -149,7 +149,7 @@ def nearest_face(dyn, info, nb_start, nb_j, i, d):
     hmin = 0.5 * d
     nrm = ti.Vector([0.0, 0.0, 0.0])
     vw = ti.Vector([0.0, 0.0, 0.0])
-    for k in range(nb_start[i], nb_start[i + 1]):
+    for k in range(nb_start[i], nb_end[i]):
         j = nb_j[k]
         if info[j].kind == WALL or info[j].kind == DUMMY:
             rij = xi - dyn[j].x
@@ -164,7 +164,7 @@ def nearest_face(dyn, info, nb_start, nb_j, i, d):
 
 @ti.kernel
 def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                 nb_j: ti.template(), d: float, restitution: float):
+                 nb_end: ti.template(), nb_j: ti.template(), d: float, restitution: float):
     """No-penetration guard on the wall face, using the wall particles' normals.
 
     Wall particle centres sit d/2 behind the wall face, so a fluid particle
@@ -180,7 +180,7 @@ def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: t
     """
     for i in range(n):
         if info[i].kind == FLUID:
-            hmin, nrm, vw = nearest_face(dyn, info, nb_start, nb_j, i, d)
+            hmin, nrm, vw = nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d)
             if hmin < 0.5 * d:
                 dyn[i].x += (0.5 * d - hmin) * nrm
                 vn = (dyn[i].v - vw).dot(nrm)
@@ -190,7 +190,7 @@ def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: t
 
 @ti.kernel
 def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                   nb_j: ti.template(), re_n: float, n0: float, beta: float, nd: ti.template(),
+                   nb_end: ti.template(), nb_j: ti.template(), re_n: float, n0: float, beta: float, nd: ti.template(),
                    surface: ti.template()):
     """n_i over all kinds; free surface where n_i < beta n0 (fluid and wall)."""
     for i in range(n):
@@ -198,7 +198,7 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
         surf = 0
         if in_solve(info[i].kind):
             xi = dyn[i].x
-            for k in range(nb_start[i], nb_start[i + 1]):
+            for k in range(nb_start[i], nb_end[i]):
                 s += weight((dyn[nb_j[k]].x - xi).norm(), re_n)
             if s < beta * n0:
                 surf = 1
@@ -208,7 +208,7 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
 
 @ti.kernel
 def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                      nb_j: ti.template(), re_n: float, n0: float, form: ti.template(),
+                      nb_end: ti.template(), nb_j: ti.template(), re_n: float, n0: float, form: ti.template(),
                       phat: ti.template(), grad: ti.template()):
     """<grad p>_i of the fluid particles (eq. 7), times D0 / n0, in one of two forms.
 
@@ -221,9 +221,9 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
     for i in range(n):
         pref = dyn[i].p
         if ti.static(form == 1):
-            if in_solve(info[i].kind):
+            if moving(info[i].kind):  # only a moving particle's gradient reads its p^
                 xi = dyn[i].x
-                for k in range(nb_start[i], nb_start[i + 1]):
+                for k in range(nb_start[i], nb_end[i]):
                     j = nb_j[k]
                     if in_solve(info[j].kind) and (dyn[j].x - xi).norm() < re_n:
                         pref = ti.min(pref, dyn[j].p)
@@ -233,7 +233,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
         if moving(info[i].kind):
             xi = dyn[i].x
             pi = dyn[i].p
-            for k in range(nb_start[i], nb_start[i + 1]):
+            for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
                 if in_solve(info[j].kind):
                     rij = dyn[j].x - xi

@@ -27,6 +27,11 @@ neighbour row i (written in one pass).
 The solve is Jacobi-preconditioned CG on the unknowns of the solved
 particles, warm-started from the last pressure, stopped at a relative
 residual ``|b - A p| / |b| < tol``. Dot products accumulate in float64.
+The off-diagonal entries may be stored in float32 (``numerics.matrix_precision``):
+the solve is then that of a matrix A' within 6e-8 (relative, per entry) of A,
+whose solution differs from A's by at most cond(A) 6e-8, well inside the
+cond(A) 1e-6 that the residual tolerance already allows; the matrix stream,
+two thirds of a CG iteration's traffic in float64, shrinks by a third.
 """
 
 
@@ -40,31 +45,43 @@ f64x3 = ti.types.vector(3, ti.f64)
 CGScalars = ti.types.struct(rz=ti.f64, rr=ti.f64, tol2=ti.f64, alpha=ti.f64, beta=ti.f64,
                             iterations=ti.i32, done=ti.i32)
 
+#: storage of the matrix's off-diagonal entries: float32, or the run's precision
+MATRIX_PRECISIONS = ("f32", "full")
+
 #: CG iterations queued between host read-backs of the residual
 READBACK_EVERY = 8
 
 
 @ti.kernel
+def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), flag: ti.template()):
+    for i in range(n):
+        flag[i] = 0
+        if in_solve(info[i].kind) and surface[i] == 0:
+            flag[i] = 1
+
+
+@ti.kernel
 def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
-              surface: ti.template(), nb_start: ti.template(), nb_j: ti.template(), re_lap: float,
-              re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float, gamma: float,
-              ratio: float, diag: ti.template(), rhs: ti.template(), mstart: ti.template(),
-              mcount: ti.template(), mcol: ti.template(), mval: ti.template()) -> ti.i32:
-    """One pass: row i's entries go to the first ``mcount[i]`` slots of its neighbour row (they are
-    a subset of the neighbours), from ``mstart[i] = nb_start[i]``; returns the entry count."""
+              surface: ti.template(), nb_start: ti.template(), nb_j: ti.template(), slot: ti.template(),
+              re_lap: float, re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float,
+              gamma: float, ratio: float, diag: ti.template(), rhs: ti.template(), rstart: ti.template(),
+              mcount: ti.template(), members: ti.template(), mcol: ti.template(),
+              mval: ti.template()) -> ti.i32:
+    """One pass over the solved particles: particle i is unknown k = slot[i]; its entries
+    (columns slot[j], a subset of its neighbours) go to the first ``mcount[k]`` slots of its
+    neighbour row, from ``rstart[k] = nb_start[i]``; returns the entry count."""
     nnz = 0
     for i in range(n):
-        m = 0
-        base = nb_start[i]
-        dg = 1.0
-        b = 0.0
         if in_solve(info[i].kind) and surface[i] == 0:
+            k = slot[i]
+            m = 0
+            base = nb_start[i]
             xi = dyn[i].x
             dg = alpha * rho / (dt * dt)
             div = 0.0
             ri = relative_density(info[i].kind, ratio)
-            for k in range(nb_start[i], nb_start[i + 1]):
-                j = nb_j[k]
+            for kk in range(nb_start[i], nb_start[i + 1]):
+                j = nb_j[kk]
                 if in_solve(info[j].kind):
                     rij = dyn[j].x - xi
                     r = rij.norm()
@@ -72,7 +89,7 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
                     if a > 0.0:
                         dg += a
                         if surface[j] == 0:
-                            mcol[base + m] = j
+                            mcol[base + m] = slot[j]
                             mval[base + m] = -a
                             m += 1
                     if ti.static(mixed):
@@ -82,68 +99,71 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
             b = gamma * rho / (dt * dt) * (nd[i] - n0) / n0
             if ti.static(mixed):
                 b -= rho / dt * 3.0 / n0 * div
-        mstart[i] = base
-        mcount[i] = m
-        nnz += m
-        diag[i] = dg
-        rhs[i] = b
+            members[k] = i
+            rstart[k] = base
+            mcount[k] = m
+            diag[k] = dg
+            rhs[k] = b
+            nnz += m
     return nnz
 
 
 @ti.kernel
-def _compact(n: ti.i32, start_in: ti.template(), count: ti.template(), col_in: ti.template(),
-             val_in: ti.template(), start: ti.template(), col: ti.template(), val: ti.template()):
-    for i in range(n):
-        for m in range(count[i]):
-            col[start[i] + m] = col_in[start_in[i] + m]
-            val[start[i] + m] = val_in[start_in[i] + m]
+def _compact(rows: ti.i32, start_in: ti.template(), count: ti.template(), col_in: ti.template(),
+             val_in: ti.template(), start: ti.template(), col: ti.template(), val: ti.template(),
+             vt: ti.template()):
+    for k in range(rows):
+        for m in range(count[k]):
+            col[start[k] + m] = col_in[start_in[k] + m]
+            val[start[k] + m] = ti.cast(val_in[start_in[k] + m], vt)
 
 
 @ti.kernel
-def _cg_init(n: ti.i32, dyn: ti.template(), info: ti.template(), surface: ti.template(),
-             diag: ti.template(), rhs: ti.template(), mstart: ti.template(), mcol: ti.template(),
-             mval: ti.template(), r: ti.template(), z: ti.template(), q: ti.template()) -> f64x3:
+def _cg_init(rows: ti.i32, n: ti.i32, dyn: ti.template(), members: ti.template(), diag: ti.template(),
+             rhs: ti.template(), mstart: ti.template(), mcol: ti.template(), mval: ti.template(),
+             x: ti.template(), r: ti.template(), z: ti.template(), q: ti.template()) -> f64x3:
+    for k in range(rows):
+        x[k] = dyn[members[k]].p  # warm start: the last pressure
     for i in range(n):
-        if not (in_solve(info[i].kind) and surface[i] == 0):
-            dyn[i].p = 0.0
+        dyn[i].p = 0.0  # the unknowns come back in _scatter; the rest are Dirichlet p = 0
     rz = ti.f64(0.0)
     bb = ti.f64(0.0)
     rr = ti.f64(0.0)
-    for i in range(n):
-        s = diag[i] * dyn[i].p
-        for k in range(mstart[i], mstart[i + 1]):
-            s += mval[k] * dyn[mcol[k]].p
-        ri = rhs[i] - s
-        zi = ri / diag[i]
-        r[i] = ri
-        z[i] = zi
-        q[i] = zi
-        rz += ti.cast(ri, ti.f64) * zi
-        bb += ti.cast(rhs[i], ti.f64) * rhs[i]
-        rr += ti.cast(ri, ti.f64) * ri
+    for k in range(rows):
+        s = diag[k] * x[k]
+        for e in range(mstart[k], mstart[k + 1]):
+            s += ti.cast(mval[e], float) * x[mcol[e]]
+        rk = rhs[k] - s
+        zk = rk / diag[k]
+        r[k] = rk
+        z[k] = zk
+        q[k] = zk
+        rz += ti.cast(rk, ti.f64) * zk
+        bb += ti.cast(rhs[k], ti.f64) * rhs[k]
+        rr += ti.cast(rk, ti.f64) * rk
     return f64x3(rz, bb, rr)
 
 
 @ti.kernel
-def _cg_iteration(n: ti.i32, dyn: ti.template(), diag: ti.template(), mstart: ti.template(),
-                  mcol: ti.template(), mval: ti.template(), q: ti.template(), aq: ti.template(),
+def _cg_iteration(rows: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: ti.template(),
+                  mval: ti.template(), x: ti.template(), q: ti.template(), aq: ti.template(),
                   r: ti.template(), z: ti.template(), cg: ti.template()):
     """One whole Jacobi-PCG iteration in one launch (the scalars live in ``cg``).
 
     Top-level loops run in order, so a reduction finished in one loop is read
-    by the next: (1) Aq = A q and q.Aq; (2) p += alpha q, r -= alpha Aq,
+    by the next: (1) Aq = A q and q.Aq; (2) x += alpha q, r -= alpha Aq,
     z = r / diag, r.z and r.r; (3) q = z + beta q. After convergence
     (r.r <= tol^2 b.b) further launches do nothing, so the host may queue
     several iterations between read-backs.
     """
     qaq = ti.f64(0.0)
-    for i in range(n):
+    for k in range(rows):
         if cg[None].done == 0:
-            s = diag[i] * q[i]
-            for k in range(mstart[i], mstart[i + 1]):
-                s += mval[k] * q[mcol[k]]
-            aq[i] = s
-            qaq += ti.cast(q[i], ti.f64) * s
+            s = diag[k] * q[k]
+            for e in range(mstart[k], mstart[k + 1]):
+                s += ti.cast(mval[e], float) * q[mcol[e]]
+            aq[k] = s
+            qaq += ti.cast(q[k], ti.f64) * s
     if cg[None].done == 0:
         if qaq > 0.0:
             cg[None].alpha = cg[None].rz / qaq
@@ -151,16 +171,16 @@ def _cg_iteration(n: ti.i32, dyn: ti.template(), diag: ti.template(), mstart: ti
             cg[None].done = 2  # breakdown: the matrix is not positive definite on q
     rz = ti.f64(0.0)
     rr = ti.f64(0.0)
-    for i in range(n):
+    for k in range(rows):
         if cg[None].done == 0:
             alpha = ti.cast(cg[None].alpha, float)
-            dyn[i].p += alpha * q[i]
-            ri = r[i] - alpha * aq[i]
-            zi = ri / diag[i]
-            r[i] = ri
-            z[i] = zi
-            rz += ti.cast(ri, ti.f64) * zi
-            rr += ti.cast(ri, ti.f64) * ri
+            x[k] += alpha * q[k]
+            rk = r[k] - alpha * aq[k]
+            zk = rk / diag[k]
+            r[k] = rk
+            z[k] = zk
+            rz += ti.cast(rk, ti.f64) * zk
+            rr += ti.cast(rk, ti.f64) * rk
     if cg[None].done == 0:
         cg[None].beta = rz / cg[None].rz
         cg[None].rz = rz
@@ -168,36 +188,57 @@ def _cg_iteration(n: ti.i32, dyn: ti.template(), diag: ti.template(), mstart: ti
         cg[None].iterations += 1
         if rr <= cg[None].tol2:
             cg[None].done = 1
-    for i in range(n):
+    for k in range(rows):
         if cg[None].done == 0:
-            q[i] = z[i] + ti.cast(cg[None].beta, float) * q[i]
+            q[k] = z[k] + ti.cast(cg[None].beta, float) * q[k]
 
 
 @ti.kernel
-def _clamp_negative(n: ti.i32, dyn: ti.template()):
-    for i in range(n):
-        dyn[i].p = ti.max(dyn[i].p, 0.0)
+def _scatter(rows: ti.i32, dyn: ti.template(), members: ti.template(), x: ti.template(), clamp: ti.i32):
+    for k in range(rows):
+        v = x[k]
+        if clamp != 0:
+            v = ti.max(v, 0.0)
+        dyn[members[k]].p = v
 
 
 class PressureSolver:
-    """PPE storage (own SNode tree, grows with the matrix) and the Jacobi-PCG loop."""
+    """PPE storage (own SNode tree, grows with the matrix) and the Jacobi-PCG loop.
 
-    def __init__(self, capacity: int, slots: int):
+    The unknowns are the solved particles only (water, wall and gravel particles off the free
+    surface), numbered k = 0 .. rows-1 in particle order; ``members[k]`` is unknown k's
+    particle, so the CG's vectors hold no idle or free-surface rows.
+    """
+
+    def __init__(self, capacity: int, slots: int, matrix: str = "full"):
+        """``matrix``: "f32" stores the off-diagonal entries in float32 (products and sums stay in
+        the run's precision), "full" in the run's precision."""
+        if matrix not in MATRIX_PRECISIONS:
+            raise ValueError(f"matrix = {matrix!r}: allowed {', '.join(MATRIX_PRECISIONS)}")
+        self.vtype = ti.f32 if matrix == "f32" else float
         self.capacity = capacity
         fb = ti.FieldsBuilder()
         self.diag = ti.field(float)
         self.rhs = ti.field(float)
+        self.x = ti.field(float)
         self.r = ti.field(float)
         self.z = ti.field(float)
         self.q = ti.field(float)
         self.aq = ti.field(float)
         self.mcount = ti.field(ti.i32)
-        self.mstart = ti.field(ti.i32)
         self.rstart = ti.field(ti.i32)   # row starts in the assembly slots (those of the neighbour list)
+        self.members = ti.field(ti.i32)  # particle of unknown k
+        self.flag = ti.field(ti.i32)     # per particle: 1 if solved
+        self.mstart = ti.field(ti.i32)
         self.msums = ti.field(ti.i32)
-        place_soa(fb, capacity, self.diag, self.rhs, self.r, self.z, self.q, self.aq, self.rstart, self.mcount)
-        fb.dense(ti.i, capacity + 1).place(self.mstart)
-        fb.dense(ti.i, block_count(capacity) + 1).place(self.msums)
+        self.slot = ti.field(ti.i32)     # per particle: its unknown (exclusive scan of flag)
+        self.ssums = ti.field(ti.i32)
+        place_soa(fb, capacity, self.diag, self.rhs, self.x, self.r, self.z, self.q, self.aq, self.rstart,
+                  self.mcount, self.members, self.flag)
+        for f in (self.mstart, self.slot):
+            fb.dense(ti.i, capacity + 1).place(f)
+        for f in (self.msums, self.ssums):
+            fb.dense(ti.i, block_count(capacity) + 1).place(f)
         self.cg = CGScalars.field()
         fb.place(self.cg)
         self._tree = fb.finalize()
@@ -206,6 +247,7 @@ class PressureSolver:
         self.scratch = 0
         self._alloc_slots(slots)
         self.nnz = 0
+        self.rows = 0
 
     def _alloc_slots(self, slots: int):
         if self._slot_tree is not None:
@@ -213,7 +255,7 @@ class PressureSolver:
         self.slots = int(slots)
         fb = ti.FieldsBuilder()
         self.mcol = ti.field(ti.i32)
-        self.mval = ti.field(float)
+        self.mval = ti.field(self.vtype)
         place_soa(fb, self.slots, self.mcol, self.mval)
         self._slot_tree = fb.finalize()
 
@@ -230,33 +272,37 @@ class PressureSolver:
     def assemble(self, p, nl, d, rho: float, dt: float, num, ratio: float = 1.0) -> None:
         """Build the matrix rows and right-hand side at the predicted state (``ratio``: rho_s/rho_l).
 
-        One pass writes row i into the slots of neighbour row i (its entries are a subset of
-        the neighbours); a scan and a copy then pack the rows, so each CG iteration streams
-        only real entries.
+        The solved particles are numbered by a scan; one pass writes each row into the slots
+        of its neighbour row (its entries are a subset of the neighbours); a scan and a copy
+        then pack the rows, so each CG iteration streams only real entries.
         """
         if self.scratch < nl.total:
             self._alloc_scratch(nl.slots)
+        _mark_solved(p.n, p.info, p.surface, self.flag)
+        exclusive_scan(self.flag, p.n, self.slot, self.ssums)
+        self.rows = rows = int(self.slot[p.n])
         nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, p.surface, nl.start, nl.j,
-                            d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, num.compressibility,
+                            self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, num.compressibility,
                             num.relaxation, ratio, self.diag, self.rhs, self.rstart, self.mcount,
-                            self.tcol, self.tval))
-        exclusive_scan(self.mcount, p.n, self.mstart, self.msums)
+                            self.members, self.tcol, self.tval))
+        exclusive_scan(self.mcount, rows, self.mstart, self.msums)
         if nnz > self.slots:
             self._alloc_slots(int(nnz * 1.25) + 1)
-        _compact(p.n, self.rstart, self.mcount, self.tcol, self.tval, self.mstart, self.mcol, self.mval)
+        _compact(rows, self.rstart, self.mcount, self.tcol, self.tval, self.mstart, self.mcol, self.mval,
+                 self.vtype)
         self.nnz = nnz
 
     def solve(self, p, tol: float, max_iter: int, clamp_negative: bool) -> tuple[int, float]:
-        """Jacobi-PCG on p.dyn.p in place; returns (iterations, final relative residual).
+        """Jacobi-PCG for the pressures of the solved particles, written to ``p.dyn.p`` (0 for the
+        rest); returns (iterations, final relative residual).
 
         Iterations are queued in batches of ``READBACK_EVERY`` between host
         read-backs of the residual; iterations past convergence are no-ops.
         """
-        n = p.n
-        rz, bb, rr = _cg_init(n, p.dyn, p.info, p.surface, self.diag, self.rhs, self.mstart,
-                              self.mcol, self.mval, self.r, self.z, self.q)
-        if bb == 0.0:
-            p.dyn.p.fill(0.0)
+        rows = self.rows
+        rz, bb, rr = _cg_init(rows, p.n, p.dyn, self.members, self.diag, self.rhs, self.mstart, self.mcol,
+                              self.mval, self.x, self.r, self.z, self.q)
+        if bb == 0.0:  # p stays 0 everywhere
             return 0, 0.0
         tol2 = tol * tol * bb
         cg = self.cg
@@ -267,14 +313,13 @@ class PressureSolver:
         while queued < max_iter:
             batch = min(READBACK_EVERY, max_iter - queued)
             for _ in range(batch):
-                _cg_iteration(n, p.dyn, self.diag, self.mstart, self.mcol, self.mval, self.q, self.aq,
+                _cg_iteration(rows, self.diag, self.mstart, self.mcol, self.mval, self.x, self.q, self.aq,
                               self.r, self.z, cg)
             queued += batch
             if cg[None].done != 0:
                 break
         it, rr = int(cg[None].iterations), float(cg[None].rr)
-        if clamp_negative:
-            _clamp_negative(n, p.dyn)
+        _scatter(rows, p.dyn, self.members, self.x, int(clamp_negative))
         return it, float((rr / bb) ** 0.5)
 
     def destroy(self) -> None:
