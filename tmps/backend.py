@@ -20,8 +20,11 @@ PRECISIONS = ("f32", "f64")
 _state: dict[str, str] = {}
 
 
-def init(arch: str = "cpu", precision: str = "f64", debug: bool = False) -> None:
-    """Initialise Taichi once per process; a repeated call must agree with the first."""
+def init(arch: str = "cpu", precision: str = "f64", debug: bool = False, profile: bool = False) -> None:
+    """Initialise Taichi once per process; a repeated call must agree with the first.
+
+    ``profile`` turns Taichi's kernel profiler on (``ti.profiler.print_kernel_profiler_info``).
+    """
     if arch not in ARCHS:
         raise BackendError(f"--arch {arch!r} is not supported (allowed: {', '.join(ARCHS)})")
     if precision not in PRECISIONS:
@@ -40,6 +43,7 @@ def init(arch: str = "cpu", precision: str = "f64", debug: bool = False) -> None
         default_ip=ti.i32,
         offline_cache=True,
         debug=debug,
+        kernel_profiler=profile,
         log_level=ti.WARN,
     )
     if arch == "cpu":

@@ -254,12 +254,12 @@ def triad_bandwidth(n: int = 1 << 24, repeats: int = 10) -> float:
     return 3 * 8 * n / dt / 1e9
 
 
-def cg_bytes_per_iteration(n: int, nnz: int, fp: int = 8) -> int:
-    """Compulsory memory traffic of one fused Jacobi-PCG iteration: every array read or written
-    once per pass (the gathered q[col] counted once, as if its reuse were all in cache). Matvec:
-    col, val per entry, row starts, diag and q read, Aq written; update: q, Aq, r, diag, p read,
-    p, r, z written; direction: z, q read, q written."""
-    return nnz * (4 + fp) + n * (4 + fp * (3 + 8 + 3))
+def cg_bytes_per_iteration(rows: int, nnz: int, fp: int = 8, fp_matrix: int = 8) -> int:
+    """Compulsory memory traffic of one fused Jacobi-PCG iteration over ``rows`` unknowns: every
+    array read or written once per pass (the gathered q[col] counted once, as if its reuse were
+    all in cache). Matvec: col and val per entry, row start, diag and q read, Aq written; update:
+    x, q, Aq, r, diag read, x, r, z written; direction: z, q read, q written."""
+    return nnz * (4 + fp_matrix) + rows * (4 + fp * (3 + 8 + 3))
 
 
 #: a, the column width of the dam break's ``ci`` physics (m)
@@ -294,10 +294,11 @@ def bench_speed(args) -> None:
              f"Per-stage wall time per step (ms, mean over {steps} steps after {warm} warm-up steps; the tank "
              f"starts at rest, so these are the first hundredths of a second of the collapse), {args.precision}. CG GB/s: "
              "compulsory bytes of one fused iteration (`cg_bytes_per_iteration`: each array once, the gathered "
-             "vector once) x iterations / CG time. CG tolerance 1e-6 (relative residual).", "",
-             "| case | particles (water) | rows with neighbours | PPE nnz | neighbours | explicit | assemble | cg "
+             "vector once; float32 matrix entries, the default) x iterations / CG time. CG tolerance 1e-6 "
+             "(relative residual).", "",
+             "| case | particles (water) | rows with neighbours | PPE unknowns | PPE nnz | neighbours | explicit | assemble | cg "
              "| correct | guards | step | CG it | ms per CG it | CG GB/s | share of triad |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     cases = SPEED_CASES[:2] if args.quick else SPEED_CASES
     for label, name, preset, over in cases:
         sc = scene.load(name)
@@ -308,13 +309,14 @@ def bench_speed(args) -> None:
             timers, its = {}, 0
             for _ in range(steps):
                 its += sim.advance(timers)["cg_iterations"]
-            n, nnz = sim.particles.n, sim.solver.nnz
+            n, nnz, unknowns = sim.particles.n, sim.solver.nnz, sim.solver.rows
+            fp_matrix = 4 if cfg.numerics.matrix_precision == "f32" else fp
             rows = int((sim.neighbors.count.to_numpy()[:n] > 0).sum())
             water = sim.fluid_count
         ms = {k: 1e3 * v / steps for k, v in timers.items()}
-        gbs = cg_bytes_per_iteration(n, nnz, fp) * its / timers["cg"] / 1e9
+        gbs = cg_bytes_per_iteration(unknowns, nnz, fp, fp_matrix) * its / timers["cg"] / 1e9
         total = sum(ms.values())
-        lines.append(f"| {label} | {n} ({water}) | {rows} | {nnz} | {ms['neighbours']:.1f} | {ms['explicit']:.1f} | "
+        lines.append(f"| {label} | {n} ({water}) | {rows} | {unknowns} | {nnz} | {ms['neighbours']:.1f} | {ms['explicit']:.1f} | "
                      f"{ms['assemble']:.1f} | {ms['cg']:.1f} | {ms['correct']:.1f} | {ms['guards']:.1f} | "
                      f"{total:.1f} | {its / steps:.1f} | {ms['cg'] * steps / max(its, 1):.2f} | {gbs:.1f} | "
                      f"{100 * gbs / bw:.0f} % |")

@@ -276,8 +276,8 @@ class PressureSolver:
         of its neighbour row (its entries are a subset of the neighbours); a scan and a copy
         then pack the rows, so each CG iteration streams only real entries.
         """
-        if self.scratch < nl.total:
-            self._alloc_scratch(nl.slots)
+        if self._scratch_tree is None or self.scratch < nl.total:
+            self._alloc_scratch(max(nl.slots, 1))
         _mark_solved(p.n, p.info, p.surface, self.flag)
         exclusive_scan(self.flag, p.n, self.slot, self.ssums)
         self.rows = rows = int(self.slot[p.n])
