@@ -38,8 +38,10 @@ two thirds of a CG iteration's traffic in float64, shrinks by a third.
 import taichi as ti
 
 from ..scan import block_count, exclusive_scan
-from ..state import place_soa
-from .operators import in_solve, relative_density, weight
+from ..state import Kind, place_soa
+from .operators import in_solve, relative_density
+
+SOLID = int(Kind.SOLID)
 
 f64x3 = ti.types.vector(3, ti.f64)
 CGScalars = ti.types.struct(rz=ti.f64, rr=ti.f64, tol2=ti.f64, alpha=ti.f64, beta=ti.f64,
@@ -80,22 +82,28 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
             dg = alpha * rho / (dt * dt)
             div = 0.0
             ri = relative_density(info[i].kind, ratio)
+            vi = dyn[i].v
+            r_out = ti.max(re_lap, re_n) if ti.static(mixed) else re_lap
             for kk in range(nb_start[i], nb_start[i + 1]):
                 j = nb_j[kk]
-                if in_solve(info[j].kind):
+                kj = info[j].kind
+                if in_solve(kj):
                     rij = dyn[j].x - xi
-                    r = rij.norm()
-                    a = lap_coef * weight(r, re_lap) * 2.0 / (ri + relative_density(info[j].kind, ratio))
-                    if a > 0.0:
-                        dg += a
-                        if surface[j] == 0:
-                            mcol[base + m] = slot[j]
-                            mval[base + m] = -a
-                            m += 1
-                    if ti.static(mixed):
-                        w = weight(r, re_n)
-                        if w > 0.0:
-                            div += (dyn[j].v - dyn[i].v).dot(rij) / (r * r) * w
+                    r2 = rij.norm_sqr()
+                    if 0.0 < r2 < r_out * r_out:
+                        inv_r = 1.0 / ti.sqrt(r2)  # one division per pair: w = re/r - 1 for both radii
+                        if r2 < re_lap * re_lap:
+                            a = lap_coef * (re_lap * inv_r - 1.0)
+                            if kj == SOLID or ri != 1.0:  # a gravel pair: the mean of the two densities
+                                a *= 2.0 / (ri + relative_density(kj, ratio))
+                            dg += a
+                            if surface[j] == 0:
+                                mcol[base + m] = slot[j]
+                                mval[base + m] = -a
+                                m += 1
+                        if ti.static(mixed):
+                            if r2 < re_n * re_n:
+                                div += (dyn[j].v - vi).dot(rij) * inv_r * inv_r * (re_n * inv_r - 1.0)
             b = gamma * rho / (dt * dt) * (nd[i] - n0) / n0
             if ti.static(mixed):
                 b -= rho / dt * 3.0 / n0 * div
