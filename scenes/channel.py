@@ -196,9 +196,8 @@ def build(cfg) -> Layout:
     kind = np.concatenate([bk, sk, pk, np.full(len(fx), Kind.FLUID, np.int32)])
     normal = np.concatenate([bn, sn, pn, np.zeros_like(fx)])
     v = np.concatenate([np.zeros_like(bx), np.zeros_like(sx), pv, np.tile([U, 0.0, 0.0], (len(fx), 1))])
-    erodible = np.concatenate([top & (bx[:, 0] >= s.erodible_from) & (bx[:, 0] <= L),
-                               np.zeros(len(sx) + len(px) + len(fx), bool)])
     bed_surface = top & (bx[:, 0] >= s.erodible_from) & (bx[:, 0] <= L)
+    erodible = np.concatenate([bed_surface, np.zeros(len(sx) + len(px) + len(fx), bool)])
     wall_top = math.ceil(s.wall_height / d) * d
     lo = np.array([x_back - 6 * d, -(LAYERS + 6) * d, z_lo - s.dip - max(6 * d, s.wear_room)])
     hi = np.array([x_end + 6 * d, W + (LAYERS + 6) * d, wall_top + 0.3])

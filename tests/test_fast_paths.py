@@ -68,3 +68,28 @@ def test_float32_matrix_solves_within_the_tolerance():
     err_f32 = np.abs(got["f32"][0] - ref).max()
     assert err_f32 <= 2 * err_full + 1e-7 * peak, (err_f32 / peak, err_full / peak)
     assert got["f32"][1] <= got["full"][1] + 3  # as many iterations, give or take round-off
+
+
+def test_spread_is_a_bijection_that_shares_the_work():
+    # every particle index is visited exactly once, for counts around the block size and the lane
+    # count; and when the loop is split in T contiguous shares (Taichi's CPU range-for), each share
+    # holds blocks from all over the index range, not one end of it
+    import taichi as ti
+
+    from tmps.lanes import BLOCK, lanes, spread
+
+    @ti.kernel
+    def visit(n: ti.i32, out: ti.template()):
+        for k in range(n):
+            out[spread(k, n)] = k
+
+    T = lanes()
+    for n in (1, BLOCK - 1, BLOCK, 3 * BLOCK + 5, 10 * BLOCK * T + 17, 12345):
+        out = ti.field(ti.i32, shape=n)
+        out.fill(-1)
+        visit(n, out)
+        k_of_i = out.to_numpy()
+        assert sorted(k_of_i.tolist()) == list(range(n))
+        if T > 1 and n >= 4 * BLOCK * T:
+            first_share = k_of_i < n // T  # the indices the first lane works on
+            assert first_share[: n // 2].mean() > 0.3 and first_share[n // 2:].mean() > 0.3

@@ -17,7 +17,7 @@ from .errors import BackendError
 ARCHS = ("cpu", "cuda")
 PRECISIONS = ("f32", "f64")
 
-_state: dict[str, str] = {}
+_state: dict = {}
 
 
 def init(arch: str = "cpu", precision: str = "f64", debug: bool = False, profile: bool = False) -> None:
@@ -51,7 +51,7 @@ def init(arch: str = "cpu", precision: str = "f64", debug: bool = False, profile
     else:
         kwargs["device_memory_fraction"] = 0.9
     ti.init(**kwargs)
-    _state.update(arch=arch, precision=precision)
+    _state.update(arch=arch, precision=precision, threads=kwargs.get("cpu_max_num_threads", 1))
 
 
 def ensure(arch: str = "cpu", precision: str = "f32") -> None:
@@ -61,8 +61,13 @@ def ensure(arch: str = "cpu", precision: str = "f32") -> None:
         init(arch, precision)
 
 
+def threads() -> int:
+    """CPU threads of a parallel loop (1 on CUDA, where Taichi maps loops to GPU threads)."""
+    return int(_state.get("threads", 1)) if _state.get("arch") == "cpu" else 1
+
+
 def current() -> dict[str, str]:
     """The arch and precision Taichi runs with; raises if :func:`init` was not called."""
     if not _state:
         raise BackendError("tmps.backend.init() must be called before building a simulation")
-    return dict(_state)
+    return {k: _state[k] for k in ("arch", "precision")}

@@ -302,7 +302,7 @@ def bench_speed(args) -> None:
     cases = SPEED_CASES[:2] if args.quick else SPEED_CASES
     for label, name, preset, over in cases:
         sc = scene.load(name)
-        cfg = sc.config(preset, over)
+        cfg = sc.config(preset, over + [{"numerics": {"precision": args.precision}}])
         with Simulation(cfg, sc.build(cfg)) as sim:
             for _ in range(warm):
                 sim.advance()
@@ -365,7 +365,34 @@ def bench_channel(args) -> None:
     lines += ["Per-stage wall time per step (ms, mean over " + str(steps) + " steps after 30):", "",
               "| " + " | ".join(ms) + " | step |", "|" + "---|" * (len(ms) + 1),
               "| " + " | ".join(f"{v:.1f}" for v in ms.values()) + f" | {sum(ms.values()):.1f} |"]
+    if not args.quick:
+        lines += ["", *_paper_projection(sc)]
     append(args.file, "Channel: speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
+def _paper_projection(sc, warm: int = 5, steps: int = 10) -> list[str]:
+    """The channel's ``paper`` preset (the paper's 10.3 m channel) for a few steps from its start at
+    normal flow: time per step and the wall time its 10 s would take at that rate and time step."""
+    from .simulation import Simulation
+
+    cfg = sc.config("paper")
+    t0 = time.perf_counter()
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        build = time.perf_counter() - t0
+        for _ in range(warm):
+            sim.advance()
+        timers, t_sim = {}, sim.t
+        for _ in range(steps):
+            sim.advance(timers)
+        n, dt_mean = sim.particles.n, (sim.t - t_sim) / steps
+    step = sum(timers.values()) / steps
+    total = cfg.run.t_end / dt_mean * step
+    ms = {k: 1e3 * v / steps for k, v in timers.items()}
+    return [f"Channel `paper` preset (10.3 m x 0.9 m, {n} particles), {steps} steps after {warm} from its start "
+            f"at normal flow (built in {build:.0f} s): **{step:.2f} s a step** at dt = {dt_mean:.2e} s, so its "
+            f"{cfg.run.t_end:g} s would take **{total / 3600:.1f} h** on this machine (projected, not run).", "",
+            "| " + " | ".join(ms) + " | step |", "|" + "---|" * (len(ms) + 1),
+            "| " + " | ".join(f"{v:.0f}" for v in ms.values()) + f" | {1e3 * step:.0f} |"]
 
 
 #: the speed issue's peer table: the peer tank (54,000 water particles, 0.4 s) on this kind of

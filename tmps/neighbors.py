@@ -32,6 +32,7 @@ import numpy as np
 import taichi as ti
 
 from .scan import block_count, exclusive_scan
+from .lanes import spread
 from .state import Kind, reorder
 
 DUMMY = int(Kind.DUMMY)
@@ -109,6 +110,24 @@ def _dest_dense(n: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.t
 
 
 @ti.func
+def _clamp_cell(c, dim):
+    return ti.max(0, ti.min(ti.cast(c, ti.i32), dim - 1))
+
+
+@ti.func
+def _gap(u, c, dim, inv_h):
+    """Distance along one axis from coordinate u (in the grid frame) to cell column c, whose
+    extent is [c h, (c + 1) h], open to infinity at the grid's first and last column."""
+    h = 1.0 / inv_h
+    g = 0.0
+    if c > 0 and u < c * h:
+        g = c * h - u
+    elif c < dim - 1 and u > (c + 1) * h:
+        g = u - (c + 1) * h
+    return g
+
+
+@ti.func
 def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
     """Store neighbour j of a row (near ones from the front of its padded row, the rest from the
     back, while the row fits); returns the row's new (near, total) counts."""
@@ -153,7 +172,8 @@ def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.t
     cells around it: it is a free-surface particle with p = 0 whether it has a row or not).
     """
     longest = 0
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         xi = dyn[i].x
         ci = cell_of(xi, lo, inv_h, dims)
         m = 0
@@ -163,11 +183,20 @@ def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.t
         if not skip and skip_idle != 0:
             skip = _idle_wall(info, movers, i, ci, dims, reach)
         if not skip:
-            z0 = ti.max(ci[2] - reach, 0)
-            z1 = ti.min(ci[2] + reach, dims[2] - 1)
+            rel = xi - ti.cast(lo, float)  # position in the grid's frame
             for ox, oy in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):  # serial: small code
                 cx, cy = ci[0] + ox, ci[1] + oy
                 if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
+                    # the column's horizontal distance from x_i (edge columns reach out to infinity:
+                    # they hold the particles clamped into them) bounds the z range it can hold
+                    dx = _gap(rel[0], cx, dims[0], inv_h)
+                    dy = _gap(rel[1], cy, dims[1], inv_h)
+                    h2 = dx * dx + dy * dy
+                    if h2 >= r2:
+                        continue
+                    dz = ti.sqrt(r2 - h2)
+                    z0 = _clamp_cell(ti.floor((rel[2] - dz) * inv_h), dims[2])  # clamped like the binning
+                    z1 = _clamp_cell(ti.floor((rel[2] + dz) * inv_h), dims[2])
                     first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
                     last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
                     for j in range(first, last):
@@ -235,7 +264,8 @@ def _pairs_sparse(n: ti.i32, dyn: ti.template(), info: ti.template(), lists: ti.
                   nb_count: ti.template(), nb_near: ti.template(), pad: ti.template()) -> ti.i32:
     """As :func:`_pairs_dense` over the per-cell lists (every non-dummy particle gets a row)."""
     longest = 0
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         xi = dyn[i].x
         ci = cell_of(xi, lo, inv_h, dims)
         m = 0
@@ -292,7 +322,8 @@ GRIDS = {"dense": DenseGrid, "sparse": SparseGrid}
 @ti.kernel
 def _compact(n: ti.i32, count: ti.template(), near: ti.template(), start: ti.template(), pad: ti.template(),
              width: ti.i32, j: ti.template(), near_end: ti.template()):
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         base = i * width
         for m in range(near[i]):
             j[start[i] + m] = pad[base + m]

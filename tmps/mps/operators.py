@@ -26,6 +26,7 @@ the pressure correction; their rigid motion is restored afterwards by
 
 import taichi as ti
 
+from ..lanes import spread
 from ..state import Kind
 
 FLUID = int(Kind.FLUID)
@@ -83,7 +84,8 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
     skipped: a rigid body has no internal strain, and the MPS pair terms are
     not central, so they would exert a spurious internal torque.
     """
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         a = ti.Vector([0.0, 0.0, 0.0])
         if moving(info[i].kind):
             xi = dyn[i].x
@@ -95,7 +97,8 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                     lap += (dyn[j].v - vi) * weight((dyn[j].x - xi).norm(), re_lap)
             a = visc_coef * lap + ti.cast(g, float)
         acc[i] = a
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         if moving(info[i].kind):
             dyn[i].v += dt * acc[i]
             dyn[i].x += dt * dyn[i].v
@@ -111,7 +114,8 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
     (1 + e) share). Fluid-fluid and fluid-solid pairs only (masses 1 and
     ``ratio``): solid-wall and solid-solid contacts are the bodies' stages.
     Positions follow the velocity change over dt."""
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         d = ti.Vector([0.0, 0.0, 0.0])
         ki = info[i].kind
         if moving(ki):
@@ -134,7 +138,8 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
                                 share = mj / (mi + mj)
                             d -= share * (1.0 + restitution) * vn * e
         dv[i] = d
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         if moving(info[i].kind):
             dyn[i].v += dv[i]
             dyn[i].x += dt * dv[i]
@@ -178,7 +183,8 @@ def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: t
     velocity is reflected relative to the wall's (zero but for the inflow's
     moving wall).
     """
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         if info[i].kind == FLUID:
             hmin, nrm, vw = nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d)
             if hmin < 0.5 * d:
@@ -193,7 +199,8 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
                    nb_end: ti.template(), nb_j: ti.template(), re_n: float, n0: float, beta: float, nd: ti.template(),
                    surface: ti.template()):
     """n_i over all kinds; free surface where n_i < beta n0 (fluid and wall)."""
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         s = 0.0
         surf = 0
         if in_solve(info[i].kind):
@@ -218,7 +225,8 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
     Both are exact for a linear field on the full lattice; pmin adds a
     repulsion between close particles that suppresses tensile clumping.
     """
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         pref = dyn[i].p
         if ti.static(form == 1):
             if moving(info[i].kind):  # only a moving particle's gradient reads its p^
@@ -228,7 +236,8 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                     if in_solve(info[j].kind) and (dyn[j].x - xi).norm() < re_n:
                         pref = ti.min(pref, dyn[j].p)
         phat[i] = pref
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         gvec = ti.Vector([0.0, 0.0, 0.0])
         if moving(info[i].kind):
             xi = dyn[i].x
@@ -256,7 +265,8 @@ GRADIENT_FORMS = {"plain": 0, "pmin": 1}
 def correct(n: ti.i32, dyn: ti.template(), info: ti.template(), grad: ti.template(), dt: float,
             rho: float, ratio: float):
     """u' = -dt/rho_i grad p;  u += u';  x += dt u'  (rho_i = rho, or ratio rho for solid particles)."""
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         if moving(info[i].kind):
             du = -dt / (rho * relative_density(info[i].kind, ratio)) * grad[i]
             dyn[i].v += du

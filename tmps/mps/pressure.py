@@ -38,6 +38,7 @@ two thirds of a CG iteration's traffic in float64, shrinks by a third.
 import taichi as ti
 
 from ..scan import block_count, exclusive_scan
+from ..lanes import spread
 from ..state import Kind, place_soa
 from .operators import in_solve, relative_density
 
@@ -73,7 +74,8 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
     (columns slot[j], a subset of its neighbours) go to the first ``mcount[k]`` slots of its
     neighbour row, from ``rstart[k] = nb_start[i]``; returns the entry count."""
     nnz = 0
-    for i in range(n):
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
         if in_solve(info[i].kind) and surface[i] == 0:
             k = slot[i]
             m = 0
