@@ -403,18 +403,37 @@ PEERS = [("SPlisHSPlasH DFSPH", 40.7, (0.08, 0.10)), ("SPH_Taichi DFSPH", 8.2, N
 #: (label, numerics overrides) of the dam-break sweep of ``tmps bench tradeoff`` (a/d = 12 unless given)
 TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {}),
                       ("a/d 20", {"spacing": A_DAM / 20}), ("a/d 12, cg_tol 1e-5", {"cg_tol": 1e-5}),
-                      ("a/d 12, cg_tol 1e-4", {"cg_tol": 1e-4}), ("a/d 12, courant 0.3", {"courant": 0.3}),
-                      ("a/d 12, courant 0.4", {"courant": 0.4}), ("a/d 12, re_lap 2.1", {"re_laplacian": 2.1})]
-TRADEOFF_PEER = [("peer (defaults)", {})]
+                      ("a/d 12, cg_tol 1e-4", {"cg_tol": 1e-4}),
+                      ("a/d 12, courant 0.3", {"courant": 0.3, "dt_max": 5e-3}),
+                      ("a/d 12, courant 0.4", {"courant": 0.4, "dt_max": 5e-3}),
+                      ("a/d 12, re_lap 2.1", {"re_laplacian": 2.1}),
+                      ("a/d 12, f32", {"precision": "f32"})]
+TRADEOFF_PEER = [("peer (defaults)", {}), ("peer, courant 0.4", {"courant": 0.4}), ("peer, f32", {"precision": "f32"})]
 
 
-def _tradeoff_row(sc, preset, label, num):
-    from . import runner
+def _run_elsewhere(scene_name: str, preset: str, num: dict, arch: str) -> dict:
+    """``tmps run`` in a new process (a precision other than this process's); its run.json."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "tmps.cli", "run", scene_name, "--preset", preset, "--out", tmp, "--no-progress",
+               "--arch", arch, "--set", "output.vtu=false"]
+        for k, v in num.items():
+            cmd += (["--precision", v] if k == "precision" else ["--set", f"numerics.{k}={v}"])
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise TmpsError((done.stderr.strip().splitlines() or ["failed"])[-1])
+        return json.loads((Path(tmp) / "run.json").read_text())
 
-    cfg = sc.config(preset, [{"numerics": num, "output": {"vtu": False}}])
+
+def _tradeoff_row(sc, preset, label, num, arch="cpu"):
+    from . import backend, runner
+
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            info = runner.run(sc, cfg, tmp, progress=False)
+            if num.get("precision", backend.current()["precision"]) != backend.current()["precision"]:
+                info = _run_elsewhere(sc.name, preset, num, arch)
+            else:
+                cfg = sc.config(preset, [{"numerics": num, "output": {"vtu": False}}])
+                info = runner.run(sc, cfg, tmp, progress=False)
         except TmpsError as err:  # a setting that blows up is a result too
             return dict(label=label, failed=str(err).splitlines()[0][:90])
     s = info["summary"]
@@ -467,9 +486,9 @@ def bench_tradeoff(args) -> None:
 
     backend.init(args.arch, "f64")
     sc = scene.load("dam_break")
-    db = [_tradeoff_row(sc, "ci", label, num) for label, num in (TRADEOFF_DAM_BREAK[:2] if args.quick
-                                                                 else TRADEOFF_DAM_BREAK)]
-    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, num) for label, num in TRADEOFF_PEER]
+    db = [_tradeoff_row(sc, "ci", label, num, args.arch) for label, num in (TRADEOFF_DAM_BREAK[:2] if args.quick
+                                                                            else TRADEOFF_DAM_BREAK)]
+    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, num, args.arch) for label, num in TRADEOFF_PEER]
     out = Path(args.plot)
     write_json(out.with_suffix(".json"), {"dam_break": db, "peer": peer, "peers": PEERS})
     plot_tradeoff(db, peer, out)
@@ -477,7 +496,8 @@ def bench_tradeoff(args) -> None:
             "front RMS err vs M&M |")
     lines = [f"Error on x, wall time on y: `{out}` (its numbers in `{out.with_suffix('.json')}`). Dam break: "
              "the `ci` physics (a = 5.7 cm, quasi-2D) to T = 3.5; peer tank: `dam_break --preset peer`, 0.4 s. "
-             "f64; wall time includes kernel compilation.", "", head, "|---|---|---|---|---|---|---|---|---|"]
+             "f64 unless the setting says f32 (that one in a process of its own); wall time includes kernel "
+             "compilation.", "", head, "|---|---|---|---|---|---|---|---|---|"]
     for case, rows in (("dam break", db), ("peer tank", peer)):
         for r in rows:
             if "failed" in r:
