@@ -76,14 +76,15 @@ def test_spread_is_a_bijection_that_shares_the_work():
     # holds blocks from all over the index range, not one end of it
     import taichi as ti
 
-    from tmps.lanes import BLOCK, lanes, spread
+    from tmps import backend
+    from tmps.lanes import BLOCK, spread
 
     @ti.kernel
     def visit(n: ti.i32, out: ti.template()):
         for k in range(n):
             out[spread(k, n)] = k
 
-    T = lanes()
+    T = backend.threads()
     for n in (1, BLOCK - 1, BLOCK, 3 * BLOCK + 5, 10 * BLOCK * T + 17, 12345):
         out = ti.field(ti.i32, shape=n)
         out.fill(-1)

@@ -363,11 +363,16 @@ def bench_channel(args) -> None:
             sim.advance(timers)
     ms = {k: 1e3 * v / steps for k, v in timers.items()}
     lines += ["Per-stage wall time per step (ms, mean over " + str(steps) + " steps after 30):", "",
-              "| " + " | ".join(ms) + " | step |", "|" + "---|" * (len(ms) + 1),
-              "| " + " | ".join(f"{v:.1f}" for v in ms.values()) + f" | {sum(ms.values()):.1f} |"]
+              *_stage_table(ms, ".1f")]
     if not args.quick:
         lines += ["", *_paper_projection(sc)]
     append(args.file, "Channel: speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
+def _stage_table(ms: dict, fmt: str) -> list[str]:
+    """A one-row Markdown table of per-stage milliseconds and their sum, the step."""
+    return ["| " + " | ".join(ms) + " | step |", "|" + "---|" * (len(ms) + 1),
+            "| " + " | ".join(format(v, fmt) for v in ms.values()) + f" | {format(sum(ms.values()), fmt)} |"]
 
 
 def _paper_projection(sc, warm: int = 5, steps: int = 10) -> list[str]:
@@ -391,8 +396,7 @@ def _paper_projection(sc, warm: int = 5, steps: int = 10) -> list[str]:
     return [f"Channel `paper` preset (10.3 m x 0.9 m, {n} particles), {steps} steps after {warm} from its start "
             f"at normal flow (built in {build:.0f} s): **{step:.2f} s a step** at dt = {dt_mean:.2e} s, so its "
             f"{cfg.run.t_end:g} s would take **{total / 3600:.1f} h** on this machine (projected, not run).", "",
-            "| " + " | ".join(ms) + " | step |", "|" + "---|" * (len(ms) + 1),
-            "| " + " | ".join(f"{v:.0f}" for v in ms.values()) + f" | {1e3 * step:.0f} |"]
+            *_stage_table(ms, ".0f")]
 
 
 #: the speed issue's peer table: the peer tank (54,000 water particles, 0.4 s) on this kind of

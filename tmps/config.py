@@ -266,6 +266,10 @@ def parse_assignment(text: str) -> dict:
 # --------------------------------------------------------------------------- derived values
 
 
+#: the wall guard looks for the nearest wall face among wall particles this close (in d)
+WALL_GUARD_REACH = 1.5
+
+
 @dataclass(frozen=True)
 class Derived:
     """Values that follow from the config, computed once (lengths in metres)."""
@@ -278,7 +282,7 @@ class Derived:
     lam: float           # lambda of the Laplacian (eq. 9), m^2
     lap_coef: float      # 2 D0 / (n0_lap lambda), 1/m^2
     r_list: float        # neighbour-list radius = max(re) + skin
-    r_near: float        # its near part: max(re_density, contact, 1.5 wall face) + skin
+    r_near: float        # its near part: max(re_density, contact, WALL_GUARD_REACH) + skin
     dt_visc: float       # viscous limit on dt (inf when nu = 0)
     dt_force: float      # body-force limit on dt
     gravity: tuple
@@ -307,7 +311,7 @@ def derive(cfg: Config) -> Derived:
         lam=lam,
         lap_coef=2.0 * 3 / (n0_lap * lam),
         r_list=(max(num.re_density, num.re_laplacian) + num.neighbor_skin) * d,
-        r_near=(max(num.re_density, cfg.solid.contact_distance, 1.5) + num.neighbor_skin) * d,
+        r_near=(max(num.re_density, cfg.solid.contact_distance, WALL_GUARD_REACH) + num.neighbor_skin) * d,
         dt_visc=(num.viscous_number * d * d / nu) if nu > 0 else math.inf,
         dt_force=(num.force_number * math.sqrt(d / gmag)) if gmag > 0 else math.inf,
         gravity=tuple(g),

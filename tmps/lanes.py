@@ -19,11 +19,6 @@ from . import backend
 BLOCK = 64
 
 
-def lanes() -> int:
-    """Threads a CPU range-for is split over (1 on CUDA)."""
-    return backend.threads()
-
-
 @ti.func
 def spread(k, n):
     """The particle index of loop index k in ``for k in range(n)``: a bijection of 0 .. n-1.
@@ -31,7 +26,7 @@ def spread(k, n):
     With T lanes and nb whole blocks, the first floor(nb / T) T blocks are dealt round the
     lanes (share c of the loop gets blocks c, c + T, c + 2T, ...); the rest keep their place.
     """
-    T = ti.static(lanes())
+    T = ti.static(backend.threads())  # lanes a CPU range-for is split over (1 on CUDA)
     i = k
     if ti.static(T > 1):
         b = k // BLOCK

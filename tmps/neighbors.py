@@ -110,24 +110,6 @@ def _dest_dense(n: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.t
 
 
 @ti.func
-def _clamp_cell(c, dim):
-    return ti.max(0, ti.min(ti.cast(c, ti.i32), dim - 1))
-
-
-@ti.func
-def _gap(u, c, dim, inv_h):
-    """Distance along one axis from coordinate u (in the grid frame) to cell column c, whose
-    extent is [c h, (c + 1) h], open to infinity at the grid's first and last column."""
-    h = 1.0 / inv_h
-    g = 0.0
-    if c > 0 and u < c * h:
-        g = c * h - u
-    elif c < dim - 1 and u > (c + 1) * h:
-        g = u - (c + 1) * h
-    return g
-
-
-@ti.func
 def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
     """Store neighbour j of a row (near ones from the front of its padded row, the rest from the
     back, while the row fits); returns the row's new (near, total) counts."""
@@ -183,20 +165,11 @@ def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.t
         if not skip and skip_idle != 0:
             skip = _idle_wall(info, movers, i, ci, dims, reach)
         if not skip:
-            rel = xi - ti.cast(lo, float)  # position in the grid's frame
+            z0 = ti.max(ci[2] - reach, 0)
+            z1 = ti.min(ci[2] + reach, dims[2] - 1)
             for ox, oy in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):  # serial: small code
                 cx, cy = ci[0] + ox, ci[1] + oy
                 if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
-                    # the column's horizontal distance from x_i (edge columns reach out to infinity:
-                    # they hold the particles clamped into them) bounds the z range it can hold
-                    dx = _gap(rel[0], cx, dims[0], inv_h)
-                    dy = _gap(rel[1], cy, dims[1], inv_h)
-                    h2 = dx * dx + dy * dy
-                    if h2 >= r2:
-                        continue
-                    dz = ti.sqrt(r2 - h2)
-                    z0 = _clamp_cell(ti.floor((rel[2] - dz) * inv_h), dims[2])  # clamped like the binning
-                    z1 = _clamp_cell(ti.floor((rel[2] + dz) * inv_h), dims[2])
                     first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
                     last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
                     for j in range(first, last):
@@ -212,6 +185,8 @@ class DenseGrid:
     """Counting-sort cell grid; :meth:`bin` reorders the particles by cell."""
 
     name = "dense"
+    #: cells per neighbour radius: z-contiguous columns make 125 cells of r/2 cheaper than 27 of r
+    reach = 2
 
     def __init__(self, spec: GridSpec, capacity: int):
         self.spec = spec
@@ -289,6 +264,8 @@ class SparseGrid:
     """Pointer-block cell grid with per-cell dynamic lists; particles are not reordered."""
 
     name = "sparse"
+    #: per-cell lists cost a lookup per cell: 27 cells of r
+    reach = 1
 
     def __init__(self, spec: GridSpec, capacity: int, max_per_cell: int = 256):
         self.spec = spec

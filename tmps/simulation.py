@@ -24,10 +24,6 @@ from .saltation import Saltation
 from .mps.pressure import PressureSolver
 from .mps.reference import lattice_offsets
 from .neighbors import GRIDS, GridSpec, NeighborList
-
-#: cells per neighbour radius: the dense grid's z-contiguous columns make 125 small cells cheaper
-#: than 27 large ones; the sparse grid's per-cell lists favour the 27
-GRID_REACH = {"dense": 2, "sparse": 1}
 from .state import Kind, Particles
 
 
@@ -130,7 +126,7 @@ class Simulation:
         self.next_id = len(layout.x)
         self.bodies = bodies_mod.Bodies(len(layout.bodies) + layout.spare_bodies)
         margin = d.r_list
-        spec = GridSpec(self.lo - margin, self.hi + margin, d.r_list, reach=GRID_REACH[cfg.numerics.grid])
+        spec = GridSpec(self.lo - margin, self.hi + margin, d.r_list, reach=GRIDS[cfg.numerics.grid].reach)
         self.grid = GRIDS[cfg.numerics.grid](spec, n)
         per_particle = len(lattice_offsets(d.r_list / d.d))
         self.neighbors = NeighborList(n, int(1.3 * per_particle * n) + 64, width=int(1.5 * per_particle) + 8)

@@ -26,6 +26,7 @@ the pressure correction; their rigid motion is restored afterwards by
 
 import taichi as ti
 
+from ..config import WALL_GUARD_REACH
 from ..lanes import spread
 from ..state import Kind
 
@@ -147,8 +148,8 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
 
 @ti.func
 def nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d):
-    """(h, n, v) of the wall or dummy particle j within 1.5 d of particle i with the smallest height
-    h = (x_i - x_j) . n_j along its normal, and its velocity (a moving wall: the inflow's piston);
+    """(h, n, v) of the wall or dummy particle j within WALL_GUARD_REACH (1.5) d of particle i with
+    the smallest height h = (x_i - x_j) . n_j along its normal, and its velocity (a moving wall: the inflow's piston);
     (d/2, 0, 0) when none is lower than d/2."""
     xi = dyn[i].x
     hmin = 0.5 * d
@@ -158,7 +159,7 @@ def nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d):
         j = nb_j[k]
         if info[j].kind == WALL or info[j].kind == DUMMY:
             rij = xi - dyn[j].x
-            if rij.norm() < 1.5 * d:
+            if rij.norm() < WALL_GUARD_REACH * d:
                 h = rij.dot(info[j].normal)
                 if h < hmin:
                     hmin = h

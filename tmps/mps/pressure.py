@@ -30,8 +30,9 @@ residual ``|b - A p| / |b| < tol``. Dot products accumulate in float64.
 The off-diagonal entries may be stored in float32 (``numerics.matrix_precision``):
 the solve is then that of a matrix A' within 6e-8 (relative, per entry) of A,
 whose solution differs from A's by at most cond(A) 6e-8, well inside the
-cond(A) 1e-6 that the residual tolerance already allows; the matrix stream,
-two thirds of a CG iteration's traffic in float64, shrinks by a third.
+cond(A) 1e-6 that the residual tolerance already allows. An entry then costs
+8 bytes a CG iteration instead of 12; at about 110 entries a row (the
+3.1 d Laplacian) the entries are over 90 % of an iteration's bytes.
 """
 
 
@@ -65,18 +66,18 @@ def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), flag: t
 
 @ti.kernel
 def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
-              surface: ti.template(), nb_start: ti.template(), nb_j: ti.template(), slot: ti.template(),
+              nb_start: ti.template(), nb_j: ti.template(), flag: ti.template(), slot: ti.template(),
               re_lap: float, re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float,
               gamma: float, ratio: float, diag: ti.template(), rhs: ti.template(), rstart: ti.template(),
               mcount: ti.template(), members: ti.template(), mcol: ti.template(),
               mval: ti.template()) -> ti.i32:
-    """One pass over the solved particles: particle i is unknown k = slot[i]; its entries
+    """One pass over the solved particles (``flag``): particle i is unknown k = slot[i]; its entries
     (columns slot[j], a subset of its neighbours) go to the first ``mcount[k]`` slots of its
     neighbour row, from ``rstart[k] = nb_start[i]``; returns the entry count."""
     nnz = 0
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
-        if in_solve(info[i].kind) and surface[i] == 0:
+        if flag[i] != 0:
             k = slot[i]
             m = 0
             base = nb_start[i]
@@ -99,7 +100,7 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
                             if kj == SOLID or ri != 1.0:  # a gravel pair: the mean of the two densities
                                 a *= 2.0 / (ri + relative_density(kj, ratio))
                             dg += a
-                            if surface[j] == 0:
+                            if flag[j] != 0:  # an unknown; a free-surface neighbour (p = 0) is diagonal only
                                 mcol[base + m] = slot[j]
                                 mval[base + m] = -a
                                 m += 1
@@ -291,7 +292,7 @@ class PressureSolver:
         _mark_solved(p.n, p.info, p.surface, self.flag)
         exclusive_scan(self.flag, p.n, self.slot, self.ssums)
         self.rows = rows = int(self.slot[p.n])
-        nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, p.surface, nl.start, nl.j,
+        nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, nl.start, nl.j, self.flag,
                             self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, num.compressibility,
                             num.relaxation, ratio, self.diag, self.rhs, self.rstart, self.mcount,
                             self.members, self.tcol, self.tval))
