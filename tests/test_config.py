@@ -19,6 +19,7 @@ BAD = [
     ({"numerics": {"cg_max_iter": 2.5}}, ["numerics.cg_max_iter", "expected an integer"]),
     ({"numerics": {"cg_tol": 1.0}}, ["numerics.cg_tol", "out of range"]),
     ({"numerics": {"courant": 0.0}}, ["numerics.courant", "(0.0, 1.0]"]),
+    ({"numerics": {"courant": 0.4}}, ["numerics.neighbor_skin = 0.4 d", "neighbor_skin >= 0.8", "courant <= 0.2"]),
     ({"numerics": {"surface_threshold": 1.0}}, ["numerics.surface_threshold", "[0.5, 1.0)"]),
     ({"numerics": {"dt_max": float("nan")}}, ["numerics.dt_max", "finite"]),
     ({"numerics": {"clamp_negative_pressure": "yes"}}, ["numerics.clamp_negative_pressure", "true/false"]),

@@ -62,7 +62,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     a = np.array([3.0, -2.0, 0.5])
     fdt = x.dtype
     p.dyn.p.from_numpy((x @ a).astype(fdt))
-    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0, p.phat, p.acc)
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0, p.acc)
     g = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(g[interior], np.broadcast_to(a, g[interior].shape), rtol=1e-9, atol=1e-9)
     # Laplacian of |x|^2 is 2 D0 = 6, exactly, for the lambda of eq. (9)

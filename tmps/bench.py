@@ -408,35 +408,50 @@ PEERS = [("SPlisHSPlasH DFSPH", 40.7, (0.08, 0.10)), ("SPH_Taichi DFSPH", 8.2, N
 TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {}),
                       ("a/d 20", {"spacing": A_DAM / 20}), ("a/d 12, cg_tol 1e-5", {"cg_tol": 1e-5}),
                       ("a/d 12, cg_tol 1e-4", {"cg_tol": 1e-4}),
-                      ("a/d 12, courant 0.3", {"courant": 0.3, "dt_max": 5e-3}),
-                      ("a/d 12, courant 0.4", {"courant": 0.4, "dt_max": 5e-3}),
+                      ("a/d 12, courant 0.3", {"courant": 0.3, "neighbor_skin": 0.6, "dt_max": 5e-3}),
+                      ("a/d 12, courant 0.4", {"courant": 0.4, "neighbor_skin": 0.8, "dt_max": 5e-3}),
                       ("a/d 12, re_lap 2.1", {"re_laplacian": 2.1}),
                       ("a/d 12, f32", {"precision": "f32"})]
-TRADEOFF_PEER = [("peer (defaults)", {}), ("peer, courant 0.4", {"courant": 0.4}), ("peer, f32", {"precision": "f32"})]
+#: (label, overrides by section) of the peer tank in ``tmps bench tradeoff``: the defaults, then
+#: each setting that buys speed alone, then together ("fast")
+_FAST = {"numerics": {"courant": 0.4, "neighbor_skin": 0.8, "cg_tol": 1e-4, "re_laplacian": 2.1,
+                      "relaxation": 0.2}, "fluid": {"viscosity": 0.0}}
+TRADEOFF_PEER = [("peer (defaults)", {}),
+                 ("peer, cg_tol 1e-4", {"numerics": {"cg_tol": 1e-4}}),
+                 ("peer, f32", {"numerics": {"precision": "f32"}}),
+                 ("peer, inviscid (nu = 0)", {"fluid": {"viscosity": 0.0}}),
+                 ("peer, courant 0.4, skin 0.8", {"numerics": {"courant": 0.4, "neighbor_skin": 0.8}}),
+                 ("peer, courant 0.4, skin 0.8, cg_tol 1e-4",
+                  {"numerics": {"courant": 0.4, "neighbor_skin": 0.8, "cg_tol": 1e-4}}),
+                 ("peer fast: courant 0.4, cg_tol 1e-4, re_lap 2.1, gamma 0.2, nu = 0", _FAST)]
 
 
-def _run_elsewhere(scene_name: str, preset: str, num: dict, arch: str) -> dict:
+def _run_elsewhere(scene_name: str, preset: str, over: dict, arch: str) -> dict:
     """``tmps run`` in a new process (a precision other than this process's); its run.json."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "tmps.cli", "run", scene_name, "--preset", preset, "--out", tmp, "--no-progress",
                "--arch", arch, "--set", "output.vtu=false"]
-        for k, v in num.items():
-            cmd += (["--precision", v] if k == "precision" else ["--set", f"numerics.{k}={v}"])
+        for section, values in over.items():
+            for k, v in values.items():
+                cmd += (["--precision", v] if (section, k) == ("numerics", "precision")
+                        else ["--set", f"{section}.{k}={v}"])
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
             raise TmpsError((done.stderr.strip().splitlines() or ["failed"])[-1])
         return json.loads((Path(tmp) / "run.json").read_text())
 
 
-def _tradeoff_row(sc, preset, label, num, arch="cpu"):
+def _tradeoff_row(sc, preset, label, over, arch="cpu"):
+    """One ``tmps run`` of ``sc``'s ``preset`` with ``over`` (overrides by section): its speed and error."""
     from . import backend, runner
 
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            if num.get("precision", backend.current()["precision"]) != backend.current()["precision"]:
-                info = _run_elsewhere(sc.name, preset, num, arch)
+            precision = over.get("numerics", {}).get("precision", backend.current()["precision"])
+            if precision != backend.current()["precision"]:
+                info = _run_elsewhere(sc.name, preset, over, arch)
             else:
-                cfg = sc.config(preset, [{"numerics": num, "output": {"vtu": False}}])
+                cfg = sc.config(preset, [over, {"output": {"vtu": False}}])
                 info = runner.run(sc, cfg, tmp, progress=False)
         except TmpsError as err:  # a setting that blows up is a result too
             return dict(label=label, failed=str(err).splitlines()[0][:90])
@@ -490,9 +505,9 @@ def bench_tradeoff(args) -> None:
 
     backend.init(args.arch, "f64")
     sc = scene.load("dam_break")
-    db = [_tradeoff_row(sc, "ci", label, num, args.arch) for label, num in (TRADEOFF_DAM_BREAK[:2] if args.quick
-                                                                            else TRADEOFF_DAM_BREAK)]
-    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, num, args.arch) for label, num in TRADEOFF_PEER]
+    db = [_tradeoff_row(sc, "ci", label, {"numerics": num}, args.arch)
+          for label, num in (TRADEOFF_DAM_BREAK[:2] if args.quick else TRADEOFF_DAM_BREAK)]
+    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, over, args.arch) for label, over in TRADEOFF_PEER]
     out = Path(args.plot)
     write_json(out.with_suffix(".json"), {"dam_break": db, "peer": peer, "peers": PEERS})
     plot_tradeoff(db, peer, out)

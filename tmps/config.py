@@ -49,7 +49,8 @@ class Numerics:
                               doc="effective radius of number density and gradient, in spacings")
     re_laplacian: float = param(3.1, "d", 1.5, 4.0, doc="effective radius of the Laplacian, in spacings")
     neighbor_skin: float = param(0.4, "d", 0.0, 2.0,
-                                 doc="extra neighbour-list radius covering the motion inside one step")
+                                 doc="extra neighbour-list radius covering the motion inside one step "
+                                 "(at least 2 x courant: two particles closing in)")
     grid: str = param("dense", choices=("dense", "sparse"),
                       doc="cell grid: dense counting sort (particles sorted by cell) or sparse pointer blocks")
     skip_idle_walls: bool = param(True, doc="no neighbour row for a wall particle with no water or gravel "
@@ -325,6 +326,13 @@ def check_consistency(cfg: Config) -> None:
         raise ConfigError(
             f"output.series_interval = {o.series_interval} s exceeds output.interval = {o.interval} s; "
             "series rows must be at least as frequent as particle files"
+        )
+    num = cfg.numerics
+    if num.neighbor_skin < 2.0 * num.courant * (1.0 - 1e-9):
+        raise ConfigError(
+            f"numerics.neighbor_skin = {num.neighbor_skin:g} d is less than 2 x numerics.courant = "
+            f"{2.0 * num.courant:g} d: the list is built once a step, and in one step two particles close in by "
+            f"up to 2 C d; allowed neighbor_skin >= {2.0 * num.courant:g} (or courant <= {num.neighbor_skin / 2.0:g})"
         )
     from .io.bedmesh import FORMATS
 

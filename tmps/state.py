@@ -74,11 +74,10 @@ class Particles:
         self.surface = ti.field(ti.i32)    # 1: free-surface particle (p = 0)
         self.acc = ti.Vector.field(3, float)  # explicit acceleration / pressure gradient scratch
         self.dv = ti.Vector.field(3, float)   # velocity change of the collision stage
-        self.phat = ti.field(float)        # p^ = min(p_i, p_j): reference pressure of the gradient
         self.cell = ti.field(ti.i32)       # cell of the particle at the last sort
         self.rank = ti.field(ti.i32)       # rank inside its cell at the last sort
         place_soa(fb, self.capacity, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
-        place_soa(fb, self.capacity, self.nd, self.surface, self.phat, self.acc, self.dv, self.cell, self.rank)
+        place_soa(fb, self.capacity, self.nd, self.surface, self.acc, self.dv, self.cell, self.rank)
         self.keep = ti.field(ti.i32)       # compaction: 1 keeps the particle
         self.slot = ti.field(ti.i32)       # compaction: exclusive scan of keep
         self.slot_sums = ti.field(ti.i32)

@@ -67,7 +67,7 @@ def advance(sim, timers: dict | None = None) -> dict:
                                num.clamp_negative_pressure)          # Jacobi-PCG, warm start
     mark("cg")
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
-                          ops.GRADIENT_FORMS[num.gradient], p.phat, p.acc)  # grad p at x*
+                          ops.GRADIENT_FORMS[num.gradient], p.acc)  # grad p at x*
     ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho, ratio)           # u += -dt/rho_i grad p; x += dt u'
     ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.d,
                      num.collision_restitution)                      # no fluid particle behind a wall face

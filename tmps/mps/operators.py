@@ -83,7 +83,8 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
     ``visc_coef`` = nu * 2 D0 / (n0 lambda). Wall velocities (zero) enter the
     Laplacian, giving the no-slip wall of K&O. Pairs inside one gravel are
     skipped: a rigid body has no internal strain, and the MPS pair terms are
-    not central, so they would exert a spurious internal torque.
+    not central, so they would exert a spurious internal torque. With nu = 0
+    (``fluid.viscosity = 0``) the stage is gravity only and reads no neighbours.
     """
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
@@ -92,10 +93,11 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
             xi = dyn[i].x
             vi = dyn[i].v
             lap = ti.Vector([0.0, 0.0, 0.0])
-            for k in range(nb_start[i], nb_start[i + 1]):
-                j = nb_j[k]
-                if in_solve(info[j].kind) and not same_body(info, i, j):
-                    lap += (dyn[j].v - vi) * weight((dyn[j].x - xi).norm(), re_lap)
+            if visc_coef != 0.0:  # an inviscid run (nu = 0) skips the pair loop
+                for k in range(nb_start[i], nb_start[i + 1]):
+                    j = nb_j[k]
+                    if in_solve(info[j].kind) and not same_body(info, i, j):
+                        lap += (dyn[j].v - vi) * weight((dyn[j].x - xi).norm(), re_lap)
             a = visc_coef * lap + ti.cast(g, float)
         acc[i] = a
     for k_ in range(n):
@@ -217,7 +219,7 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
 @ti.kernel
 def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
                       nb_end: ti.template(), nb_j: ti.template(), re_n: float, n0: float, form: ti.template(),
-                      phat: ti.template(), grad: ti.template()):
+                      grad: ti.template()):
     """<grad p>_i of the fluid particles (eq. 7), times D0 / n0, in one of two forms.
 
     ``form`` 0, plain (the paper):  sum_j (p_j - p_i) r_ij / r^2 w_ij
@@ -225,24 +227,21 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
 
     Both are exact for a linear field on the full lattice; pmin adds a
     repulsion between close particles that suppresses tensile clumping.
+    p^_i is found in a first pass over the particle's row and used in a
+    second while the row is still in cache (one loop over the particles).
     """
-    for k_ in range(n):
-        i = spread(k_, n)  # deal the blocks round the threads
-        pref = dyn[i].p
-        if ti.static(form == 1):
-            if moving(info[i].kind):  # only a moving particle's gradient reads its p^
-                xi = dyn[i].x
-                for k in range(nb_start[i], nb_end[i]):
-                    j = nb_j[k]
-                    if in_solve(info[j].kind) and (dyn[j].x - xi).norm() < re_n:
-                        pref = ti.min(pref, dyn[j].p)
-        phat[i] = pref
+    re2 = re_n * re_n
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         gvec = ti.Vector([0.0, 0.0, 0.0])
         if moving(info[i].kind):
             xi = dyn[i].x
-            pi = dyn[i].p
+            pref = dyn[i].p
+            if ti.static(form == 1):
+                for k in range(nb_start[i], nb_end[i]):
+                    j = nb_j[k]
+                    if in_solve(info[j].kind) and (dyn[j].x - xi).norm_sqr() < re2:
+                        pref = ti.min(pref, dyn[j].p)
             for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
                 if in_solve(info[j].kind):
@@ -250,10 +249,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                     r2 = rij.norm_sqr()
                     w = weight(ti.sqrt(r2), re_n)
                     if w > 0.0:
-                        dp = dyn[j].p - pi
-                        if ti.static(form == 1):
-                            dp = dyn[j].p - phat[i]
-                        gvec += dp / r2 * w * rij
+                        gvec += (dyn[j].p - pref) / r2 * w * rij
             gvec *= 3.0 / n0
         grad[i] = gvec
 
