@@ -74,5 +74,13 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
                           ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc)
     lap = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(lap[interior, 0], 6.0, rtol=1e-9)
+    # nu = 0 takes the inviscid path (no pair loop): the stage must still be u + dt g, then
+    # x + dt u, exactly (to round-off), for every particle
+    x0 = p.to_numpy(("x",))["x"]
+    g, dt = np.array([0.5, -1.0, -9.81]), 0.01
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc)
+    b = p.to_numpy(("x", "v"))
+    np.testing.assert_allclose(b["v"], v + dt * g, rtol=0, atol=1e-12 * np.abs(v).max())
+    np.testing.assert_allclose(b["x"], x0 + dt * (v + dt * g), rtol=0, atol=1e-12)
     for obj in (nl, grid, p):
         obj.destroy()
