@@ -17,6 +17,9 @@
 - ``tradeoff``: speed against error over resolutions and solver settings
   (dam break) and on the peer tank, a table and a plot with the peers'
   figures drawn in.
+- ``agree``: not a timing: the dam break and the channel on one CPU thread
+  against all of them and, with ``--arch cuda``, against CUDA, compared
+  particle by particle (:mod:`tmps.agree`).
 
 Every section is appended to the Markdown file with the command, machine
 and date.
@@ -166,6 +169,35 @@ def bench_precision(args) -> None:
                      f"{info['particle_steps_per_s']:.3g} | {info['cg_iterations_mean']:.1f} | "
                      f"{100 * s['front_rms_error_martin_moyce']:.1f} % |")
     append(args.file, "Precision: float32 vs float64", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
+#: (scene, preset, steps) that ``tmps bench agree`` runs on both sides: water alone, and water
+#: with gravel, wall repulsion and an erodible bed (the rigid-cluster and abrasion kernels)
+AGREE_CASES = [("dam_break", "ci", 100), ("channel", "ci", 100)]
+
+
+def bench_agree(args) -> None:
+    """The same code on two sides: one CPU thread (the reference) against all CPU threads and,
+    with ``--arch cuda``, against CUDA; final states compared particle by particle."""
+    from . import agree
+
+    steps_of = (lambda n: 20) if args.quick else (lambda n: n)
+    sides = [("cpu, all threads", "cpu", None)] + ([("cuda", "cuda", None)] if args.arch == "cuda" else [])
+    lines = ["Each scene run to the same step count in processes of its own, f64, CG tolerance 1e-6; "
+             "the reference is the CPU backend on 1 thread. dx: max |x - x_ref| in spacings; dv: max "
+             "|v - v_ref| / max |v|; dp: max |p - p_ref| / max p (see `tmps/agree.py`).", "",
+             "| scene | steps | t (s) | against 1 CPU thread | dx (d) | dv | dp |", "|---|---|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for scene_name, preset, n in AGREE_CASES:
+            ref = agree.run(scene_name, preset, steps_of(n), Path(tmp) / f"{scene_name}_ref", "cpu", threads=1)
+            for label, arch, threads in sides:
+                other = agree.run(scene_name, preset, steps_of(n), Path(tmp) / f"{scene_name}_{arch}", arch,
+                                  threads=threads)
+                c = agree.compare(ref, other)
+                lines.append(f"| {scene_name} {preset} | {c['step']} | {c['t']:.4g} | {label} | {c['dx']:.2e} | "
+                             f"{c['dv']:.2e} | {c['dp']:.2e} |")
+    append(args.file, "Agreement: the same code on one CPU thread, all of them and CUDA",
+           " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 #: PPE variants swept by ``tmps bench ppe``: (label, numerics overrides)
@@ -461,38 +493,36 @@ def _tradeoff_row(sc, preset, label, over, arch="cpu"):
                 cg=info["cg_iterations_mean"], err=s["front_rms_error_martin_moyce"], t=info["t"])
 
 
+def _numbered(ax, rows, y_of, prefix: str = "") -> None:
+    """Each row a numbered point; the numbers are keyed in the legend under the axes."""
+    for k, r in enumerate(x for x in rows if "err" in x):
+        x, y = 100 * r["err"], y_of(r)
+        ax.plot(x, y, "o", color="C0", label=f"{k + 1}: {prefix}{r['label']}")
+        ax.annotate(str(k + 1), (x, y), fontsize=8, xytext=(4, 3), textcoords="offset points")
+
+
 def plot_tradeoff(rows_db, rows_peer, path) -> None:
     """Error on x, wall time on y: the dam-break sweep, and the peer tank with the peers drawn in."""
     from .report import figure, save_figure
 
-    fig = figure(figsize=(11, 4.5))
+    fig = figure(figsize=(12, 7.5))
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    for r in rows_db:
-        if "err" in r:
-            ax1.plot(100 * r["err"], r["wall"], "o", color="C0")
-            ax1.annotate(r["label"], (100 * r["err"], r["wall"]), fontsize=7, xytext=(4, 2),
-                         textcoords="offset points")
+    _numbered(ax1, rows_db, lambda r: r["wall"])
     ax1.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time (s)", yscale="log",
-            title="dam break (a = 5.7 cm, to T = 3.5): resolution and solver settings")
-    for r in rows_peer:
-        if "err" in r:
-            wall = 0.4 / r["sim_per_hour"] * 3600
-            ax2.plot(100 * r["err"], wall, "o", color="C0")
-            ax2.annotate("tmps: " + r["label"], (100 * r["err"], wall), fontsize=7, xytext=(4, 2),
-                         textcoords="offset points")
-    xr = ax2.get_xlim()
+            title="dam break (a = 5.7 cm, quasi-2D, to T = 3.5):\nresolution and solver settings")
+    _numbered(ax2, rows_peer, lambda r: 0.4 / r["sim_per_hour"] * 3600, "tmps, ")
     for k, (name, rate, err) in enumerate(PEERS):
         wall = 0.4 / rate * 3600
         if err is None:  # no error given: a line at its wall time
-            ax2.axhline(wall, color=f"C{k + 1}", ls=":", lw=1)
-            ax2.annotate(f"{name} (error not given)", (xr[0], wall), fontsize=7, color=f"C{k + 1}",
-                         xytext=(2, 2), textcoords="offset points")
+            ax2.axhline(wall, color=f"C{k + 1}", ls=":", lw=1.2, label=f"{name}: {rate} sim s/h, error not given")
         else:
-            ax2.errorbar(100 * sum(err) / 2, wall, xerr=100 * (err[1] - err[0]) / 2, fmt="s", color=f"C{k + 1}")
-            ax2.annotate(name, (100 * sum(err) / 2, wall), fontsize=7, color=f"C{k + 1}", xytext=(4, -10),
-                         textcoords="offset points")
+            ax2.errorbar(100 * sum(err) / 2, wall, xerr=100 * (err[1] - err[0]) / 2, fmt="s", color=f"C{k + 1}",
+                         label=f"{name}: {rate} sim s/h, front {100 * err[0]:.0f}-{100 * err[1]:.0f} % ahead")
     ax2.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time for 0.4 s simulated (s)",
-            yscale="log", title="peer tank (54,000 water particles), 2 CPU threads")
+            yscale="log", title="peer tank (54,000 water particles, 0.4 s),\n2 CPU threads")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=7, frameon=False)
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -534,6 +564,8 @@ def bench_tradeoff(args) -> None:
 
 def main(args) -> int:
     what = args.what
+    if what in ("agree", "all"):
+        bench_agree(args)  # subprocesses only
     if what in ("precision", "all"):
         bench_precision(args)  # subprocesses first: this process has not called ti.init yet
     if what in ("dam_break", "all"):

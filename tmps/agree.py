@@ -1,0 +1,72 @@
+"""Do two runs of one scene agree? The same code on two backends or thread counts.
+
+A parallel sum adds in an order that depends on the backend (CPU threads,
+CUDA blocks) and on the thread count, so two runs of one scene differ by
+round-off, amplified by a chaotic free-surface flow; and the CG stops at a
+relative residual, so each step's pressures differ by up to about that
+tolerance. This module runs a scene twice, in two processes (``ti.init``
+is once per process), each to the same step count, and compares the final
+checkpoints particle by particle (matched by stable id):
+
+- ``dx``: max |x_a - x_b| over the particles, in spacings d;
+- ``dv``: max |v_a - v_b| over the particles, relative to the run's max |v|;
+- ``dp``: max |p_a - p_b| relative to the peak pressure.
+
+``tmps bench agree`` records it for CPU against CUDA (or 1 CPU thread
+against all of them); the tests bound it for the thread count.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import TmpsError
+from .io import checkpoint as ckpt
+
+
+def final_state(run_dir) -> dict:
+    """The newest checkpoint of ``run_dir``: meta, and x, v, p, kind sorted by particle id."""
+    path = ckpt.latest(run_dir)
+    if path is None:
+        raise TmpsError(f"{run_dir}: no checkpoint to compare (did the run finish?)")
+    s = ckpt.load(path)
+    order = np.argsort(s["id"])
+    return {"meta": s["meta"], **{k: s[k][order] for k in ("id", "x", "v", "p", "kind")}}
+
+
+def compare(run_a, run_b) -> dict:
+    """Particle-by-particle difference of the final states of two runs of one scene."""
+    a, b = final_state(run_a), final_state(run_b)
+    if a["meta"]["step"] != b["meta"]["step"]:
+        raise TmpsError(f"the runs stopped at different steps ({a['meta']['step']} and {b['meta']['step']})")
+    if not np.array_equal(a["id"], b["id"]):
+        raise TmpsError("the runs hold different particles (ids differ)")
+    d = float(a["meta"]["config"]["numerics"]["spacing"])
+    vmax = max(float(np.abs(a["v"]).max()), 1e-300)
+    pmax = max(float(np.abs(a["p"]).max()), 1e-300)
+    return {"step": int(a["meta"]["step"]), "t": float(a["meta"]["t"]),
+            "dx": float(np.linalg.norm(a["x"] - b["x"], axis=1).max() / d),
+            "dv": float(np.linalg.norm(a["v"] - b["v"], axis=1).max() / vmax),
+            "dp": float(np.abs(a["p"] - b["p"]).max() / pmax)}
+
+
+def run(scene: str, preset: str, steps: int, out, arch: str = "cpu", threads: int | None = None,
+        precision: str = "f64", extra: tuple = ()) -> Path:
+    """``tmps run`` of ``scene`` to ``steps`` steps in a process of its own; its output folder."""
+    out = Path(out)
+    cmd = [sys.executable, "-m", "tmps.cli", "run", scene, "--preset", preset, "--out", str(out),
+           "--no-progress", "--arch", arch, "--precision", precision, "--set", "output.vtu=false",
+           "--set", f"run.max_steps={steps}", *extra]
+    env = dict(os.environ)
+    if threads is not None:
+        env["TMPS_THREADS"] = str(threads)
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if done.returncode != 0:
+        tail = (done.stderr.strip().splitlines() or ["failed"])[-1]
+        raise TmpsError(f"{arch} run of {scene} {preset} failed: {tail}")
+    return out
