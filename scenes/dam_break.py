@@ -13,7 +13,7 @@ against Table 2 over the table's range.
 Run time on 2 CPU cores: ``ci`` (a/d = 12, ~2k particles) under a minute;
 ``fine`` (a/d = 24) a few minutes; ``wall`` (a/d = 16, to T = 8, the surge
 hits the far wall) about two minutes; ``peer`` (the common peer case of the
-speed issue, 54k fluid particles) tens of minutes.
+speed issue, 54k fluid particles, 167k in all, 0.4 s) about 7 minutes.
 """
 
 from dataclasses import dataclass
