@@ -39,11 +39,12 @@ f64x3 = ti.types.vector(3, ti.f64)  # host constants travel as f64, cast inside
 
 
 @ti.func
-def weight(r, re):
-    """Eq. (5): re/r - 1 for 0 < r < re, else 0."""
+def weight_sq(r2, re):
+    """Eq. (5), w = re/r - 1 for 0 < r < re, else 0, from the squared distance r2 = r^2: the
+    square root is taken only inside re (a neighbour row also holds the pairs of its skin)."""
     w = 0.0
-    if 0.0 < r < re:
-        w = re / r - 1.0
+    if 0.0 < r2 < re * re:
+        w = re / ti.sqrt(r2) - 1.0
     return w
 
 
@@ -97,7 +98,7 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                 for k in range(nb_start[i], nb_start[i + 1]):
                     j = nb_j[k]
                     if in_solve(info[j].kind) and not same_body(info, i, j):
-                        lap += (dyn[j].v - vi) * weight((dyn[j].x - xi).norm(), re_lap)
+                        lap += (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
             a = visc_coef * lap + ti.cast(g, float)
         acc[i] = a
     for k_ in range(n):
@@ -209,7 +210,7 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
         if in_solve(info[i].kind):
             xi = dyn[i].x
             for k in range(nb_start[i], nb_end[i]):
-                s += weight((dyn[nb_j[k]].x - xi).norm(), re_n)
+                s += weight_sq((dyn[nb_j[k]].x - xi).norm_sqr(), re_n)
             if s < beta * n0:
                 surf = 1
         nd[i] = s
@@ -247,7 +248,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                 if in_solve(info[j].kind):
                     rij = dyn[j].x - xi
                     r2 = rij.norm_sqr()
-                    w = weight(ti.sqrt(r2), re_n)
+                    w = weight_sq(r2, re_n)
                     if w > 0.0:
                         gvec += (dyn[j].p - pref) / r2 * w * rij
             gvec *= 3.0 / n0
