@@ -18,9 +18,6 @@ against all of them); the tests bound it for the thread count.
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -55,18 +52,9 @@ def compare(run_a, run_b) -> dict:
             "dp": float(np.abs(a["p"] - b["p"]).max() / pmax)}
 
 
-def run(scene: str, preset: str, steps: int, out, arch: str = "cpu", threads: int | None = None,
-        precision: str = "f64", extra: tuple = ()) -> Path:
-    """``tmps run`` of ``scene`` to ``steps`` steps in a process of its own; its output folder."""
-    out = Path(out)
-    cmd = [sys.executable, "-m", "tmps.cli", "run", scene, "--preset", preset, "--out", str(out),
-           "--no-progress", "--arch", arch, "--precision", precision, "--set", "output.vtu=false",
-           "--set", f"run.max_steps={steps}", *extra]
-    env = dict(os.environ)
-    if threads is not None:
-        env["TMPS_THREADS"] = str(threads)
-    done = subprocess.run(cmd, capture_output=True, text=True, env=env)
-    if done.returncode != 0:
-        tail = (done.stderr.strip().splitlines() or ["failed"])[-1]
-        raise TmpsError(f"{arch} run of {scene} {preset} failed: {tail}")
-    return out
+def run(scene: str, preset: str, steps: int, out, arch: str = "cpu", threads: int | None = None) -> Path:
+    """``scene`` to ``steps`` steps (f64) in a process of its own; its output folder."""
+    from .runner import run_apart
+
+    run_apart(scene, preset, out, arch, {"run": {"max_steps": steps}}, threads)
+    return Path(out)

@@ -30,10 +30,8 @@ and date.
 
 
 import datetime as _dt
-import json
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -161,12 +159,11 @@ def bench_precision(args) -> None:
     lines = ["Dam break `ci` preset, one process per precision.", "",
              "| precision | particles | steps | wall s | particle-steps/s | mean CG it | front RMS err vs M&M |",
              "|---|---|---|---|---|---|---|"]
+    from .runner import run_apart
+
     for prec in ("f32", "f64"):
         with tempfile.TemporaryDirectory() as tmp:
-            cmd = [sys.executable, "-m", "tmps.cli", "run", "dam_break", "--preset", "ci", "--precision", prec,
-                   "--out", tmp, "--no-progress", "--arch", args.arch, "--set", "output.vtu=false"]
-            subprocess.run(cmd, check=True, capture_output=True)
-            info = json.loads((Path(tmp) / "run.json").read_text())
+            info = run_apart("dam_break", "ci", tmp, args.arch, {"numerics": {"precision": prec}})
         s = info["summary"]
         lines.append(f"| {prec} | {info['particles']['total']} | {info['steps']} | {info['wall_s']:.1f} | "
                      f"{info['particle_steps_per_s']:.3g} | {info['cg_iterations_mean']:.1f} | "
@@ -185,7 +182,7 @@ def bench_agree(args) -> None:
     from . import agree
 
     steps_of = (lambda n: 20) if args.quick else (lambda n: n)
-    sides = [("cpu, all threads", "cpu", None)] + ([("cuda", "cuda", None)] if args.arch == "cuda" else [])
+    sides = [("cpu, all threads", "cpu")] + ([("cuda", "cuda")] if args.arch == "cuda" else [])
     lines = ["Each scene run to the same step count in processes of its own, f64, CG tolerance 1e-6; "
              "the reference is the CPU backend on 1 thread. dx: max |x - x_ref| in spacings; dv: max "
              "|v - v_ref| / max |v|; dp: max |p - p_ref| / max p (see `tmps/agree.py`).", "",
@@ -193,9 +190,8 @@ def bench_agree(args) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for scene_name, preset, n in AGREE_CASES:
             ref = agree.run(scene_name, preset, steps_of(n), Path(tmp) / f"{scene_name}_ref", "cpu", threads=1)
-            for label, arch, threads in sides:
-                other = agree.run(scene_name, preset, steps_of(n), Path(tmp) / f"{scene_name}_{arch}", arch,
-                                  threads=threads)
+            for label, arch in sides:
+                other = agree.run(scene_name, preset, steps_of(n), Path(tmp) / f"{scene_name}_{arch}", arch)
                 c = agree.compare(ref, other)
                 lines.append(f"| {scene_name} {preset} | {c['step']} | {c['t']:.4g} | {label} | {c['dx']:.2e} | "
                              f"{c['dv']:.2e} | {c['dp']:.2e} |")
@@ -461,21 +457,6 @@ TRADEOFF_PEER = [("peer (defaults)", {}),
                  ("peer fast: courant 0.4, cg_tol 1e-4, re_lap 2.1, gamma 0.2, nu = 0", _FAST)]
 
 
-def _run_elsewhere(scene_name: str, preset: str, over: dict, arch: str) -> dict:
-    """``tmps run`` in a new process (a precision other than this process's); its run.json."""
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "tmps.cli", "run", scene_name, "--preset", preset, "--out", tmp, "--no-progress",
-               "--arch", arch, "--set", "output.vtu=false"]
-        for section, values in over.items():
-            for k, v in values.items():
-                cmd += (["--precision", v] if (section, k) == ("numerics", "precision")
-                        else ["--set", f"{section}.{k}={v}"])
-        done = subprocess.run(cmd, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise TmpsError((done.stderr.strip().splitlines() or ["failed"])[-1])
-        return json.loads((Path(tmp) / "run.json").read_text())
-
-
 def _tradeoff_row(sc, preset, label, over, arch="cpu"):
     """One ``tmps run`` of ``sc``'s ``preset`` with ``over`` (overrides by section): its speed and error."""
     from . import backend, runner
@@ -483,8 +464,8 @@ def _tradeoff_row(sc, preset, label, over, arch="cpu"):
     with tempfile.TemporaryDirectory() as tmp:
         try:
             precision = over.get("numerics", {}).get("precision", backend.current()["precision"])
-            if precision != backend.current()["precision"]:
-                info = _run_elsewhere(sc.name, preset, over, arch)
+            if precision != backend.current()["precision"]:  # another precision: another process
+                info = runner.run_apart(sc.name, preset, tmp, arch, over)
             else:
                 cfg = sc.config(preset, [over, {"output": {"vtu": False}}])
                 info = runner.run(sc, cfg, tmp, progress=False)
@@ -568,6 +549,9 @@ def bench_tradeoff(args) -> None:
 def main(args) -> int:
     what = args.what
     if what == "device":  # the prepared GPU check: agreement, then speed, then the channel and the paper preset
+        if args.precision != "f64":  # one process, one ti.init: the channel and its projection run in f64
+            raise TmpsError(f"tmps bench device runs in f64 (the channel bench is f64); drop --precision "
+                            f"{args.precision}")
         for step in (bench_agree, bench_speed, bench_channel):
             step(args)
         return 0

@@ -328,7 +328,7 @@ def check_consistency(cfg: Config) -> None:
             "series rows must be at least as frequent as particle files"
         )
     num = cfg.numerics
-    if num.neighbor_skin < 2.0 * num.courant * (1.0 - 1e-9):
+    if num.neighbor_skin < 2.0 * num.courant * (1.0 - 1e-9):  # 1e-9: a skin of exactly 2 C passes
         raise ConfigError(
             f"numerics.neighbor_skin = {num.neighbor_skin:g} d is less than 2 x numerics.courant = "
             f"{2.0 * num.courant:g} d: the list is built once a step, and in one step two particles close in by "
