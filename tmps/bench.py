@@ -438,7 +438,8 @@ PEERS = [("SPlisHSPlasH DFSPH", 40.7, (0.08, 0.10)), ("SPH_Taichi DFSPH", 8.2, N
 #: (label, numerics overrides) of the dam-break sweep of ``tmps bench tradeoff`` (a/d = 12 unless given)
 TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {}),
                       ("a/d 20", {"spacing": A_DAM / 20}), ("a/d 12, cg_tol 1e-5", {"cg_tol": 1e-5}),
-                      ("a/d 12, cg_tol 1e-4", {"cg_tol": 1e-4}),
+                      ("a/d 12, cg_tol 1e-4", {"cg_tol": 1e-4}), ("a/d 12, cg_tol 1e-3", {"cg_tol": 1e-3}),
+                      ("a/d 12, cg_tol 1e-2", {"cg_tol": 1e-2}),
                       ("a/d 12, courant 0.3", {"courant": 0.3, "neighbor_skin": 0.6, "dt_max": 5e-3}),
                       ("a/d 12, courant 0.4", {"courant": 0.4, "neighbor_skin": 0.8, "dt_max": 5e-3}),
                       ("a/d 12, re_lap 2.1", {"re_laplacian": 2.1}),
@@ -449,6 +450,8 @@ _FAST = {"numerics": {"courant": 0.4, "neighbor_skin": 0.8, "cg_tol": 1e-4, "re_
                       "relaxation": 0.2}, "fluid": {"viscosity": 0.0}}
 TRADEOFF_PEER = [("peer (defaults)", {}),
                  ("peer, cg_tol 1e-4", {"numerics": {"cg_tol": 1e-4}}),
+                 ("peer, cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}}),
+                 ("peer, cg_tol 1e-2", {"numerics": {"cg_tol": 1e-2}}),
                  ("peer, f32", {"numerics": {"precision": "f32"}}),
                  ("peer, inviscid (nu = 0)", {"fluid": {"viscosity": 0.0}}),
                  ("peer, courant 0.4, skin 0.8", {"numerics": {"courant": 0.4, "neighbor_skin": 0.8}}),

@@ -111,16 +111,15 @@ def _dest_dense(n: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.t
 
 @ti.func
 def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
-    """Store neighbour j of a row (near ones from the front of its padded row, the rest from the
-    back, while the row fits); returns the row's new (near, total) counts."""
+    """Store neighbour j of a row in the order found, tagged ``2 j + near`` (near: within
+    sqrt(r2_near)), while the row fits its padding; returns the row's new (near, total) counts.
+    The tag is branch-free: only "within r2 or not" is a branch (the near/far test, a second
+    unpredictable branch, cost 20 % of the search); :func:`_compact` sorts near before far."""
     if r2ij < r2:
+        near = ti.select(r2ij < r2_near, 1, 0)
         if m < width:
-            if r2ij < r2_near:
-                pad[base + mn] = j
-            else:
-                pad[base + width - 1 - (m - mn)] = j
-        if r2ij < r2_near:
-            mn += 1
+            pad[base + m] = 2 * j + near
+        mn += near
         m += 1
     return mn, m
 
@@ -144,9 +143,8 @@ def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.t
                  movers: ti.template(), skip_idle: ti.i32, r2: float, r2_near: float, lo: f64x3,
                  inv_h: float, dims: ivec3, reach: ti.template(), width: ti.i32, nb_count: ti.template(),
                  nb_near: ti.template(), pad: ti.template()) -> ti.i32:
-    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]``, those within
-    sqrt(r2_near) from the front, the others from the back (while the row fits its ``width``);
-    their numbers into ``nb_count`` and ``nb_near``; returns the longest row.
+    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]``, tagged near
+    (within sqrt(r2_near)) or not (see :func:`_keep`; while the row fits its ``width``); their numbers into ``nb_count`` and ``nb_near``; returns the longest row.
 
     Particles are sorted by cell with z fastest, so the ``2 reach + 1`` cells of one (x, y)
     column are one contiguous slot range: ``(2 reach + 1)^2`` ranges per particle. Dummies get no
@@ -299,13 +297,19 @@ GRIDS = {"dense": DenseGrid, "sparse": SparseGrid}
 @ti.kernel
 def _compact(n: ti.i32, count: ti.template(), near: ti.template(), start: ti.template(), pad: ti.template(),
              width: ti.i32, j: ti.template(), near_end: ti.template()):
+    """Copy each padded row to its CSR slots, its near neighbours first: a stable partition by the
+    tag bit, branch-free (each entry goes to the next near or the next far slot by a select)."""
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         base = i * width
-        for m in range(near[i]):
-            j[start[i] + m] = pad[base + m]
-        for m in range(near[i], count[i]):
-            j[start[i] + m] = pad[base + width - 1 - (m - near[i])]
+        a = start[i]             # next near slot
+        b = start[i] + near[i]   # next far slot
+        for m in range(count[i]):
+            v = pad[base + m]
+            tag = v & 1
+            j[ti.select(tag == 1, a, b)] = v >> 1
+            a += tag
+            b += 1 - tag
         near_end[i] = start[i] + near[i]
 
 
@@ -317,6 +321,8 @@ class NeighborList:
     """
 
     def __init__(self, capacity: int, slots: int, width: int = 64):
+        if capacity >= 2**30:  # a padded entry is 2 j + near in an int32
+            raise ValueError(f"neighbour list capacity {capacity}: allowed below 2^30 particles")
         self.capacity = capacity
         self._tree = None
         self._pad_tree = None
