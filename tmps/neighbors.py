@@ -138,18 +138,54 @@ def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
     return idle
 
 
-@ti.kernel
-def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.template(),
-                 movers: ti.template(), skip_idle: ti.i32, r2: float, r2_near: float, lo: f64x3,
-                 inv_h: float, dims: ivec3, reach: ti.template(), width: ti.i32, nb_count: ti.template(),
-                 nb_near: ti.template(), pad: ti.template()) -> ti.i32:
-    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]``, tagged near
-    (within sqrt(r2_near)) or not (see :func:`_keep`; while the row fits its ``width``); their numbers into ``nb_count`` and ``nb_near``; returns the longest row.
+@ti.func
+def _row_columns(i, xi, ci, dyn, cells, dims, reach: ti.template(), pad, base, width, r2, r2_near):
+    """Row i on the dense grid: particles are sorted by cell with z fastest, so the
+    ``2 reach + 1`` cells of one (x, y) column are one contiguous slot range."""
+    m = 0
+    mn = 0
+    z0 = ti.max(ci[2] - reach, 0)
+    z1 = ti.min(ci[2] + reach, dims[2] - 1)
+    for ox, oy in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):  # serial: small code
+        cx, cy = ci[0] + ox, ci[1] + oy
+        if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
+            first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
+            last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
+            for j in range(first, last):
+                if j != i:
+                    mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
+    return mn, m
 
-    Particles are sorted by cell with z fastest, so the ``2 reach + 1`` cells of one (x, y)
-    column are one contiguous slot range: ``(2 reach + 1)^2`` ranges per particle. Dummies get no
-    row; with ``skip_idle`` neither does an idle wall particle (nothing that moves within the
-    cells around it: it is a free-surface particle with p = 0 whether it has a row or not).
+
+@ti.func
+def _row_lists(i, xi, ci, dyn, lists, dims, reach: ti.template(), pad, base, width, r2, r2_near):
+    """Row i on the sparse grid: the per-cell lists of the ``(2 reach + 1)^3`` cells."""
+    m = 0
+    mn = 0
+    for ox, oy, oz in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, reach + 1)):
+        c = ci + ti.Vector([ox, oy, oz])
+        if (c >= 0).all() and (c < dims).all():
+            for k in range(ti.length(lists.parent(), c)):
+                j = lists[c[0], c[1], c[2], k]
+                if j != i:
+                    mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
+    return mn, m
+
+
+@ti.kernel
+def _pairs(dense: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.template(),
+           movers: ti.template(), skip_idle: ti.i32, r2: float, r2_near: float, lo: f64x3, inv_h: float,
+           dims: ivec3, reach: ti.template(), width: ti.i32, nb_count: ti.template(), nb_near: ti.template(),
+           pad: ti.template()) -> ti.i32:
+    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]``, tagged near
+    (within sqrt(r2_near)) or not (see :func:`_keep`), while the row fits its ``width``; their
+    numbers into ``nb_count`` and ``nb_near``; returns the longest row.
+
+    ``dense``: ``cells`` are the dense grid's cell starts (``(2 reach + 1)^2`` slot ranges a
+    particle), else the sparse grid's per-cell lists (``movers`` unused). Dummies get no row;
+    on the dense grid with ``skip_idle`` neither does an idle wall particle (nothing that moves
+    within the cells around it: it is a free-surface particle with p = 0 whether it has a row
+    or not).
     """
     longest = 0
     for k_ in range(n):
@@ -160,19 +196,14 @@ def _pairs_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.t
         mn = 0
         base = i * width
         skip = info[i].kind == DUMMY
-        if not skip and skip_idle != 0:
-            skip = _idle_wall(info, movers, i, ci, dims, reach)
+        if ti.static(dense):
+            if not skip and skip_idle != 0:
+                skip = _idle_wall(info, movers, i, ci, dims, reach)
         if not skip:
-            z0 = ti.max(ci[2] - reach, 0)
-            z1 = ti.min(ci[2] + reach, dims[2] - 1)
-            for ox, oy in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):  # serial: small code
-                cx, cy = ci[0] + ox, ci[1] + oy
-                if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
-                    first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
-                    last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
-                    for j in range(first, last):
-                        if j != i:
-                            mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
+            if ti.static(dense):
+                mn, m = _row_columns(i, xi, ci, dyn, cells, dims, reach, pad, base, width, r2, r2_near)
+            else:
+                mn, m = _row_lists(i, xi, ci, dyn, cells, dims, reach, pad, base, width, r2, r2_near)
         nb_count[i] = m
         nb_near[i] = mn
         ti.atomic_max(longest, m)
@@ -210,9 +241,8 @@ class DenseGrid:
 
     def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
-        return int(_pairs_dense(p.n, p.dyn, p.info, self.start, self.movers, int(skip_idle), r_list * r_list,
-                                r_near * r_near, lo, inv_h, dims, self.spec.reach, nl.width, nl.count, nl.near,
-                                nl.pad))
+        return int(_pairs(True, p.n, p.dyn, p.info, self.start, self.movers, int(skip_idle), r_list * r_list,
+                          r_near * r_near, lo, inv_h, dims, self.spec.reach, nl.width, nl.count, nl.near, nl.pad))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -229,33 +259,6 @@ def _bin_sparse(n: ti.i32, dyn: ti.template(), lists: ti.template(), lo: f64x3, 
     for i in range(n):
         c = cell_of(dyn[i].x, lo, inv_h, dims)
         ti.append(lists.parent(), c, i)
-
-
-@ti.kernel
-def _pairs_sparse(n: ti.i32, dyn: ti.template(), info: ti.template(), lists: ti.template(), r2: float,
-                  r2_near: float, lo: f64x3, inv_h: float, dims: ivec3, reach: ti.template(), width: ti.i32,
-                  nb_count: ti.template(), nb_near: ti.template(), pad: ti.template()) -> ti.i32:
-    """As :func:`_pairs_dense` over the per-cell lists (every non-dummy particle gets a row)."""
-    longest = 0
-    for k_ in range(n):
-        i = spread(k_, n)  # deal the blocks round the threads
-        xi = dyn[i].x
-        ci = cell_of(xi, lo, inv_h, dims)
-        m = 0
-        mn = 0
-        base = i * width
-        if info[i].kind != DUMMY:
-            for ox, oy, oz in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, reach + 1)):
-                c = ci + ti.Vector([ox, oy, oz])
-                if (c >= 0).all() and (c < dims).all():
-                    for k in range(ti.length(lists.parent(), c)):
-                        j = lists[c[0], c[1], c[2], k]
-                        if j != i:
-                            mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
-        nb_count[i] = m
-        nb_near[i] = mn
-        ti.atomic_max(longest, m)
-    return longest
 
 
 class SparseGrid:
@@ -281,8 +284,8 @@ class SparseGrid:
 
     def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
-        return int(_pairs_sparse(p.n, p.dyn, p.info, self.lists, r_list * r_list, r_near * r_near, lo, inv_h,
-                                 dims, self.spec.reach, nl.width, nl.count, nl.near, nl.pad))
+        return int(_pairs(False, p.n, p.dyn, p.info, self.lists, self.lists, 0, r_list * r_list,
+                          r_near * r_near, lo, inv_h, dims, self.spec.reach, nl.width, nl.count, nl.near, nl.pad))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -367,7 +370,7 @@ class NeighborList:
 
         Each row lists its neighbours within ``r_near`` (default ``r_list``) first: those are
         slots ``start[i] .. near_end[i]-1``, for the kernels of the shorter radius.
-        ``skip_idle``: no rows for idle wall particles (dense grid only; see ``_pairs_dense``).
+        ``skip_idle``: no rows for idle wall particles (dense grid only; see ``_pairs``).
         """
         r_near = r_list if r_near is None else min(r_near, r_list)
         longest = grid.pairs(p, r_list, r_near, self, skip_idle)
