@@ -471,13 +471,17 @@ def _tradeoff_row(sc, preset, label, over, arch="cpu"):
                 info = runner.run_apart(sc.name, preset, tmp, arch, over)
             else:
                 cfg = sc.config(preset, [over, {"output": {"vtu": False}}])
-                info = runner.run(sc, cfg, tmp, progress=False)
+                info = runner.run(sc, cfg, tmp)  # its progress bar, on a terminal
         except TmpsError as err:  # a setting that blows up is a result too
+            print(f"tradeoff: {preset}, {label}: failed", file=sys.stderr, flush=True)
             return dict(label=label, failed=str(err).splitlines()[0][:90])
     s = info["summary"]
-    return dict(label=label, particles=info["particles"]["total"], steps=info["steps"], wall=info["wall_s"],
-                pps=info["particle_steps_per_s"], sim_per_hour=info["t"] / info["wall_s"] * 3600,
-                cg=info["cg_iterations_mean"], err=s["front_rms_error_martin_moyce"], t=info["t"])
+    row = dict(label=label, particles=info["particles"]["total"], steps=info["steps"], wall=info["wall_s"],
+               pps=info["particle_steps_per_s"], sim_per_hour=info["t"] / info["wall_s"] * 3600,
+               cg=info["cg_iterations_mean"], err=s["front_rms_error_martin_moyce"], t=info["t"])
+    print(f"tradeoff: {preset}, {label}: {row['steps']} steps in {row['wall']:.0f} s, front error "
+          f"{100 * row['err']:.1f} %", file=sys.stderr, flush=True)  # an hour of rows: say each one
+    return row
 
 
 def _numbered(ax, rows, y_of, prefix: str = "") -> None:
