@@ -210,11 +210,14 @@ PPE_VARIANTS = [
     ("mixed, gamma 0.01, re_lap 3.1 (default)", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1}),
     ("mixed, gamma 0.01, re_lap 3.1, alpha 1e-6", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1,
                                                    "compressibility": 1e-6}),
+    ("default, CG tolerance 1e-4", {"cg_tol": 1e-4}),  # fewer iterations: what does the resting tank say?
+    ("default, CG tolerance 1e-3", {"cg_tol": 1e-3}),
+    ("default, CG tolerance 1e-2", {"cg_tol": 1e-2}),
 ]
 
 
 def bench_ppe(args) -> None:
-    """Source term, relaxation gamma, compressibility alpha and Laplacian radius against
+    """Source term, relaxation gamma, compressibility alpha, Laplacian radius and CG tolerance against
     accuracy (dam-break front, hydrostatic pressure, resting kinetic energy) and CG iterations."""
     from . import backend, runner, scene
 
@@ -249,7 +252,7 @@ def bench_ppe(args) -> None:
                         f"{ke[k:2 * k].mean():.2e}", f"{ke[2 * k:].mean():.2e}", f"{info['cg_iterations_mean']:.1f}",
                         f"{info['wall_s']:.0f}"]
         lines.append("| " + " | ".join(row) + " |")
-    append(args.file, "PPE source, relaxation, compressibility and Laplacian radius against accuracy",
+    append(args.file, "PPE source, relaxation, compressibility, Laplacian radius and CG tolerance against accuracy",
            " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
