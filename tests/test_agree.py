@@ -3,7 +3,8 @@ atomics, reductions) change only the order of sums, never the result beyond roun
 
 This is the CPU half of the CPU/CUDA agreement check (``tmps bench agree --arch cuda``): a wrong
 lane mapping, a race or a thread-dependent branch shows as an O(d) difference, round-off as
-about 1e-14 d (measured: 3e-14 d after 60 steps of the dam break, 8e-11 d after 100 of the channel).
+far below 1e-6 d (measured at these step counts: 2.9e-15 d after 40 steps of the dam break,
+1.8e-13 d after 30 of the channel; `tmps bench agree` has 8e-11 d after 100 of the channel).
 """
 
 import numpy as np

@@ -113,8 +113,9 @@ def _dest_dense(n: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.t
 def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
     """Store neighbour j of a row in the order found, tagged ``2 j + near`` (near: within
     sqrt(r2_near)), while the row fits its padding; returns the row's new (near, total) counts.
-    The tag is branch-free: only "within r2 or not" is a branch (the near/far test, a second
-    unpredictable branch, cost 20 % of the search); :func:`_compact` sorts near before far."""
+    The tag is branch-free: only "within r2 or not" is a branch (as a second unpredictable
+    branch the near/far test took a count-only probe of the peer tank's rows from 46 to 59 ms;
+    in the whole search the gain was within machine noise); :func:`_compact` sorts near first."""
     if r2ij < r2:
         near = ti.select(r2ij < r2_near, 1, 0)
         if m < width:

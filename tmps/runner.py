@@ -11,11 +11,14 @@ checkpoint and records the reason in run.json.
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import signal
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -200,10 +203,6 @@ def run_apart(scene: str, preset: str, out, arch: str = "cpu", over: dict | None
     """``tmps run`` of ``scene`` in a process of its own (``ti.init`` is once per process: another
     precision, backend or thread count), into ``out``, with ``over`` (overrides by section, the
     precision included); returns its run.json. A failed run raises with its last error line."""
-    import json
-    import subprocess
-    from pathlib import Path
-
     cmd = [sys.executable, "-m", "tmps.cli", "run", scene, "--preset", preset, "--out", str(out), "--no-progress",
            "--arch", arch, "--set", "output.vtu=false"]
     for section, values in (over or {}).items():
