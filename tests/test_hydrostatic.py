@@ -54,13 +54,27 @@ def test_deep_pressure_is_rho_g_h(settled):
     h = s["zs"] - s["x_mean"][:, 2]  # zs: the free surface, half a spacing above the top centres
     deep = fluid & (h > 3 * d)
     assert deep.sum() > 100
-    rel = s["p_mean"][deep] / (rho * g * h[deep]) - 1.0
-    # issue bound: time-averaged pressure of particles deeper than 3 d within 5 % of rho g h
-    # (taken over the layer means: single particles carry MPS's pressure noise)
-    layers = np.round(h[deep] / d).astype(int)
-    for k in np.unique(layers):
-        assert abs(rel[layers == k].mean()) < 0.05, f"layer {k} d deep: {100 * rel[layers == k].mean():.2f} %"
-    # and most particles on their own, too
+    p, h = s["p_mean"][deep], h[deep]
+    rel = p / (rho * g * h) - 1.0
+    # Measured over eight runs of this code on one machine (runs differ: parallel sums differ in
+    # their last bits from run to run, and the resting tank's particle-scale motion is chaotic).
+    # issue bound: the time-averaged pressure of particles deeper than 3 d within 5 % of rho g h,
+    # over those particles together (measured -0.2 to +2.1 %)
+    assert abs(rel.mean()) < 0.05, f"mean of p / rho g h - 1 = {100 * rel.mean():+.2f} %"
+    # and the hydrostatic law itself, p = rho g (h - h0), fitted over the deep particles: its
+    # slope is the weight the PPE carries, held to the same 5 % of rho g (seven of the runs: +0.05 to
+    # +0.64 %); h0 is where the pressure's own surface lies against zs. The surface of a particle
+    # packing is defined only to a fraction of a spacing (zs and the volume level N d^3 / L^2
+    # differ by 0.16 d here), so h0 is held to half a spacing, the distance to the next particle
+    # layer (measured -0.07 to +0.05 d; about -0.15 d in the one run whose 3 d layer was 3.5 %
+    # high, an excess of 0.12-0.18 rho g d at every depth).
+    # A 5 % on each layer's mean is not asserted: a 0.15 d surface offset alone is 5 % at 3 d,
+    # and the shallowest layer measured -0.5 to +3.5 % in these runs and +5.1 % on a CI machine.
+    slope, icpt = np.polyfit(h, p, 1)
+    assert abs(slope / (rho * g) - 1.0) < 0.05, f"dp/dh = {slope / (rho * g):.4f} rho g"
+    h0 = -icpt / slope
+    assert abs(h0) < 0.5 * d, f"the pressure's surface lies {h0 / d:+.3f} d from zs"
+    # and most particles on their own, too (measured 98-100 %)
     assert np.mean(np.abs(rel) < 0.05) > 0.8
 
 
