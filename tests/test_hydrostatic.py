@@ -98,11 +98,16 @@ def test_kinetic_energy_does_not_grow(settled):
     mid, last = ke[third:2 * third].mean(), ke[2 * third:].mean()
     # the initial cubic lattice relaxes into a disordered packing in the first ~0.4 s and the
     # released potential energy becomes particle-scale noise (neighbour velocities are
-    # uncorrelated); after that the motion must not grow: the last third may not exceed the
-    # middle third (10 % allowance for the sampling noise of 50 samples per third)
-    assert last < 1.10 * mid, f"KE middle {mid:.3e} J, last {last:.3e} J"
+    # uncorrelated), near its peak until ~1.2 s, then slowly decaying (two 3 s runs: 2.7-3.0e-3 J in
+    # 0.75-1.25 s, 1.5e-3 J in 2.5-3 s). Here the middle third (0.5-1 s) and the last (1-1.5 s)
+    # both sit on that peak, so their ratio is noise around 1: 0.95 to 1.07 in seven runs of this
+    # code (runs differ in the last bits of parallel sums, and the motion is chaotic). A growing
+    # rest state is what the bound must catch: the textbook number-density source (gamma 1,
+    # re_lap 2.1), whose rest state grows, gives 1.84 in `tmps bench ppe`, the mixed source with
+    # gamma 0.2 1.25-1.58; 1.25 sits above the default's spread and at or below those.
+    assert last < 1.25 * mid, f"KE middle {mid:.3e} J, last {last:.3e} J"
     # and it stays small: rms speed below 10 % of the shallow-water wave speed sqrt(g H)
-    # (measured: about 5 %, MPS's known particle noise at H/d = 16)
+    # (measured: 6.6-7.0 % in the seven runs, MPS's known particle noise at H/d = 16)
     mass = s["cfg"].fluid.density * s["d"] ** 3 * np.sum(s["kind"] == Kind.FLUID)
     v_rms = np.sqrt(2 * ke[2 * third:].max() / mass)
     assert v_rms < 0.10 * np.sqrt(9.81 * s["cfg"].scene.depth), f"v_rms = {v_rms:.3f} m/s"
