@@ -66,8 +66,8 @@ def test_deep_pressure_is_rho_g_h(settled):
     # +0.64 %); h0 is where the pressure's own surface lies against zs. The surface of a particle
     # packing is defined only to a fraction of a spacing (zs and the volume level N d^3 / L^2
     # differ by 0.16 d here), so h0 is held to half a spacing, the distance to the next particle
-    # layer (measured -0.07 to +0.05 d; about -0.15 d in the one run whose 3 d layer was 3.5 %
-    # high, an excess of 0.12-0.18 rho g d at every depth).
+    # layer (seven runs: -0.07 to +0.05 d; the eighth, whose 3 d layer was 3.5 % high, had an
+    # excess of 0.12-0.18 rho g d at every depth, so h0 of about -0.15 d).
     # A 5 % on each layer's mean is not asserted: a 0.15 d surface offset alone is 5 % at 3 d,
     # and the shallowest layer measured -0.5 to +3.5 % in these runs and +5.1 % on a CI machine.
     slope, icpt = np.polyfit(h, p, 1)
