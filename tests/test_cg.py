@@ -51,3 +51,35 @@ def test_jacobi_pcg_solves_known_spd_system():
     assert it2 == 0
     p.destroy()
     solver.destroy()
+
+
+def test_naive_baseline_solves_the_same_system():
+    # the bench's side-by-side baseline (tmps.naive: padded rows, three launches an iteration) must
+    # be a correct Jacobi-PCG, or its timing means nothing: the same system, the same bounds, and
+    # the same iteration count as the fused solver within one (both are exact Jacobi-PCG from
+    # x = 0; round-off may move the stopping test by an iteration)
+    from tmps.naive import NaiveCG
+
+    n = 400
+    rng = np.random.default_rng(3)
+    x_true = rng.normal(size=n)
+    A = np.diag(2.0 + 0.5 * (np.arange(n) % 3)) - np.eye(n, k=1) - np.eye(n, k=-1)
+    b = A @ x_true
+    p = particles_from(np.zeros((n, 3)))
+    solver = PressureSolver(n, 2 * n)
+    bf = ti.field(float, shape=n)
+    bf.from_numpy(b.astype(p.dyn.p.to_numpy().dtype))
+    _fill_poisson(n, solver.diag, solver.mstart, solver.mcol, solver.mval, solver.rhs, bf, solver.members)
+    solver.rows = n
+    tol = 1e-10 if p.dyn.p.to_numpy().dtype == np.float64 else 1e-5
+    it, _ = solver.solve(p, tol, 10 * n, clamp_negative=False)
+    naive = NaiveCG(solver)
+    it_naive, res = naive.solve(tol, 10 * n)
+    x = naive.x.to_numpy()
+    dtype_eps = np.finfo(x.dtype).eps
+    assert res < max(tol, 1e3 * dtype_eps)
+    assert np.linalg.norm(x - x_true) / np.linalg.norm(x_true) < 10 * max(res, 1e3 * dtype_eps)  # cond(A) < 10
+    assert abs(it_naive - it) <= 1
+    naive.destroy()
+    p.destroy()
+    solver.destroy()

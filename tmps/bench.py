@@ -347,6 +347,7 @@ def bench_speed(args) -> None:
             fp_matrix = 4 if cfg.numerics.matrix_precision == "f32" else fp
             rows = int((sim.neighbors.count.to_numpy()[:n] > 0).sum())
             water = sim.fluid_count
+            side = _naive_side_by_side(sim, cfg.numerics.cg_max_iter) if label == SPEED_CASES[3][0] else None
         ms = {k: 1e3 * v / steps for k, v in timers.items()}
         gbs = cg_bytes_per_iteration(unknowns, nnz, fp, fp_matrix) * its / timers["cg"] / 1e9
         total = sum(ms.values())
@@ -354,6 +355,19 @@ def bench_speed(args) -> None:
                      f"{ms['assemble']:.1f} | {ms['cg']:.1f} | {ms['correct']:.1f} | {ms['guards']:.1f} | "
                      f"{total:.1f} | {its / steps:.1f} | {ms['cg'] * steps / max(its, 1):.2f} | {gbs:.1f} | "
                      f"{100 * gbs / bw:.0f} % |")
+        if side is not None:
+            per_it = side["naive_s"] / side["naive_it"]
+            naive_step = per_it * its / steps / NAIVE["cg_share"]
+            side_line = (f"{label}, side by side with the naive CG (`tmps.naive`: rows padded to 64 slots, three launches "
+                         f"and host read-backs an iteration) on the last step's system ({unknowns} unknowns, {nnz} "
+                         f"entries), both from p = 0 to a relative residual of 1e-6, best of 3 alternating runs: "
+                         f"tmps's fused CG {side['ours_it']} iterations in {side['ours_s']:.3f} s "
+                         f"({1e3 * side['ours_s'] / side['ours_it']:.2f} ms each), the naive CG {side['naive_it']} in "
+                         f"{side['naive_s']:.3f} s ({1e3 * per_it:.2f} ms each): **{side['naive_s'] / side['ours_s']:.2f}x**; "
+                         f"the two solutions differ by {side['diff']:.1e} of the peak pressure. A naive step whose CG "
+                         f"is {100 * NAIVE['cg_share']:.0f} % of it (the issue's share) at this step's "
+                         f"{its / steps:.0f} iterations would take {naive_step:.2f} s against tmps's "
+                         f"{total / 1e3:.2f} s: **{naive_step * 1e3 / total:.2f}x**.")
         if label == SPEED_CASES[2][0]:
             big = (n, total, ms["cg"], its / steps, label)
         last = (n, total, ms["cg"], its / steps, label)
@@ -364,7 +378,40 @@ def bench_speed(args) -> None:
                   f"{total / 1e3:.2f} s a step, **{NAIVE['step_s'] * 1e3 / total:.2f}x** faster; CG "
                   f"{cg / 1e3:.2f} s at {it:.0f} iterations ({NAIVE['step_s'] * NAIVE['cg_share'] / NAIVE['cg_iterations'] * 1e3:.1f}"
                   f" vs {cg / it:.1f} ms an iteration)."]
+    if not args.quick:
+        lines += ["", side_line]
     append(args.file, "Speed: per-stage time and CG bandwidth", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
+def _naive_side_by_side(sim, max_iter: int, tol: float = 1e-6, repeats: int = 3) -> dict:
+    """tmps's fused Jacobi-PCG and the naive one (:mod:`tmps.naive`) on ``sim``'s last assembled
+    system, from p = 0, alternating, best of ``repeats`` each: iterations, seconds, and the largest
+    difference of the two solutions relative to the peak."""
+    import taichi as ti
+
+    from .naive import NaiveCG
+
+    solver, p = sim.solver, sim.particles
+    naive = NaiveCG(solver)
+    best = {"ours_s": float("inf"), "naive_s": float("inf")}
+    try:
+        for _ in range(repeats):
+            p.dyn.p.fill(0.0)  # no warm start for either
+            ti.sync()
+            t0 = time.perf_counter()
+            best["ours_it"], _ = solver.solve(p, tol, max_iter, False)
+            ti.sync()
+            best["ours_s"] = min(best["ours_s"], time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            best["naive_it"], _ = naive.solve(tol, max_iter)
+            ti.sync()
+            best["naive_s"] = min(best["naive_s"], time.perf_counter() - t0)
+        x_ours = solver.x.to_numpy()[: solver.rows].astype(np.float64)
+        x_naive = naive.x.to_numpy()[: solver.rows].astype(np.float64)
+        best["diff"] = float(np.abs(x_ours - x_naive).max() / max(np.abs(x_ours).max(), 1e-300))
+    finally:
+        naive.destroy()
+    return best
 
 
 def bench_channel(args) -> None:

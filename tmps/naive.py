@@ -1,0 +1,114 @@
+"""The speed issue's naive Jacobi-PCG, rebuilt as a baseline to time beside tmps's solve.
+
+The issue measured a naive Taichi MPS step (f32, Jacobi-PCG to 1e-6) whose CG was 93 % of the
+step: neighbour rows stored in padded slots of 64, and a Python-side CG loop of three kernel
+launches per iteration, each reduction read back to the host:
+
+.. math::
+   q = A p,\\; \\alpha = \\frac{r\\cdot z}{p\\cdot q};\\quad
+   x \\mathrel{+}= \\alpha p,\\; r \\mathrel{-}= \\alpha q,\\; z = r / \\mathrm{diag}(A),\\;
+   \\beta = \\frac{r\\cdot z}{(r\\cdot z)_{old}};\\quad p = z + \\beta p
+
+This is that solver over the matrix :class:`tmps.mps.pressure.PressureSolver` assembled (the
+same rows, in the same particle order, so the baseline keeps the cell sort's locality: the
+comparison understates what the sort bought), for ``tmps bench speed`` only; no run uses it.
+"""
+
+import numpy as np
+import taichi as ti
+
+#: slots per padded row (the naive code's)
+WIDTH = 64
+
+
+@ti.kernel
+def _matvec(rows: ti.i32, width: ti.i32, diag: ti.template(), col: ti.template(), val: ti.template(),
+            p: ti.template(), q: ti.template()) -> ti.f64:
+    pq = ti.f64(0.0)
+    for k in range(rows):
+        s = diag[k] * p[k]
+        for m in range(width):
+            c = col[k * width + m]
+            if c >= 0:
+                s += val[k * width + m] * p[c]
+        q[k] = s
+        pq += ti.cast(p[k] * s, ti.f64)
+    return pq
+
+
+@ti.kernel
+def _update(rows: ti.i32, alpha: ti.f64, diag: ti.template(), p: ti.template(), q: ti.template(),
+            x: ti.template(), r: ti.template(), z: ti.template()) -> ti.types.vector(2, ti.f64):
+    rz = ti.f64(0.0)
+    rr = ti.f64(0.0)
+    for k in range(rows):
+        x[k] += ti.cast(alpha, float) * p[k]
+        r[k] -= ti.cast(alpha, float) * q[k]
+        z[k] = r[k] / diag[k]
+        rz += ti.cast(r[k] * z[k], ti.f64)
+        rr += ti.cast(r[k] * r[k], ti.f64)
+    return ti.Vector([rz, rr])
+
+
+@ti.kernel
+def _direction(rows: ti.i32, beta: ti.f64, z: ti.template(), p: ti.template()):
+    for k in range(rows):
+        p[k] = z[k] + ti.cast(beta, float) * p[k]
+
+
+class NaiveCG:
+    """The padded-row, three-launch Jacobi-PCG over a copy of ``solver``'s assembled system.
+
+    Owns its SNode tree; ``destroy()`` frees it.
+    """
+
+    def __init__(self, solver, width: int = WIDTH):
+        rows = solver.rows
+        start = solver.mstart.to_numpy()[: rows + 1]
+        counts = np.diff(start)
+        if counts.size and counts.max() > width:
+            raise ValueError(f"a PPE row has {int(counts.max())} entries, more than the naive code's {width} slots "
+                             "(its PPE used the 2.1 d Laplacian radius)")
+        self.rows, self.width = rows, width
+        fb = ti.FieldsBuilder()
+        self.diag, self.rhs, self.x, self.r, self.z, self.p, self.q = (ti.field(float) for _ in range(7))
+        for f in (self.diag, self.rhs, self.x, self.r, self.z, self.p, self.q):
+            fb.dense(ti.i, max(rows, 1)).place(f)
+        self.col, self.val = ti.field(ti.i32), ti.field(float)
+        fb.dense(ti.i, max(rows * width, 1)).place(self.col)
+        fb.dense(ti.i, max(rows * width, 1)).place(self.val)
+        self._tree = fb.finalize()
+        nnz = int(start[-1])
+        mcol, mval = solver.mcol.to_numpy()[:nnz], solver.mval.to_numpy()[:nnz]
+        row = np.repeat(np.arange(rows), counts)
+        slot = row * width + (np.arange(nnz) - start[row])
+        col = np.full(rows * width, -1, np.int32)
+        val = np.zeros(rows * width, mval.dtype)
+        col[slot], val[slot] = mcol, mval
+        self.col.from_numpy(col)
+        self.val.from_numpy(val.astype(self.val.to_numpy().dtype))
+        self.diag.from_numpy(solver.diag.to_numpy()[:rows].astype(self.diag.to_numpy().dtype))
+        self.rhs.from_numpy(solver.rhs.to_numpy()[:rows].astype(self.rhs.to_numpy().dtype))
+
+    def solve(self, tol: float, max_iter: int) -> tuple[int, float]:
+        """From x = 0 to |r| / |b| < ``tol``; returns (iterations, relative residual)."""
+        b = self.rhs.to_numpy().astype(np.float64)
+        bb = float(b @ b)
+        if bb == 0.0:
+            return 0, 0.0
+        self.x.fill(0.0)
+        self.r.copy_from(self.rhs)
+        z = b / self.diag.to_numpy()
+        self.z.from_numpy(z.astype(self.z.to_numpy().dtype))
+        self.p.copy_from(self.z)
+        rz, rr, it = float(b @ z), bb, 0
+        while rr > tol * tol * bb and it < max_iter:
+            pq = _matvec(self.rows, self.width, self.diag, self.col, self.val, self.p, self.q)
+            upd = _update(self.rows, rz / pq, self.diag, self.p, self.q, self.x, self.r, self.z)
+            rz_new, rr = float(upd[0]), float(upd[1])
+            _direction(self.rows, rz_new / rz, self.z, self.p)
+            rz, it = rz_new, it + 1
+        return it, float(np.sqrt(rr / bb))
+
+    def destroy(self) -> None:
+        self._tree.destroy()
