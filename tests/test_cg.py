@@ -25,8 +25,8 @@ def _fill_poisson(n: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: t
     mstart[n] = 2 * n
 
 
-def test_jacobi_pcg_solves_known_spd_system():
-    n = 400
+def _known_system(n: int = 400):
+    """(x*, particles, solver) with the solver holding A x = b for a known x*."""
     rng = np.random.default_rng(3)
     x_true = rng.normal(size=n)
     A = np.diag(2.0 + 0.5 * (np.arange(n) % 3)) - np.eye(n, k=1) - np.eye(n, k=-1)
@@ -37,6 +37,12 @@ def test_jacobi_pcg_solves_known_spd_system():
     bf.from_numpy(b.astype(p.dyn.p.to_numpy().dtype))
     _fill_poisson(n, solver.diag, solver.mstart, solver.mcol, solver.mval, solver.rhs, bf, solver.members)
     solver.rows = n  # every particle an unknown
+    return x_true, p, solver
+
+
+def test_jacobi_pcg_solves_known_spd_system():
+    n = 400
+    x_true, p, solver = _known_system(n)
     it, res = solver.solve(p, 1e-10, 10 * n, clamp_negative=False)
     x = p.dyn.p.to_numpy()
     dtype_eps = np.finfo(x.dtype).eps
@@ -61,16 +67,7 @@ def test_naive_baseline_solves_the_same_system():
     from tmps.naive import NaiveCG
 
     n = 400
-    rng = np.random.default_rng(3)
-    x_true = rng.normal(size=n)
-    A = np.diag(2.0 + 0.5 * (np.arange(n) % 3)) - np.eye(n, k=1) - np.eye(n, k=-1)
-    b = A @ x_true
-    p = particles_from(np.zeros((n, 3)))
-    solver = PressureSolver(n, 2 * n)
-    bf = ti.field(float, shape=n)
-    bf.from_numpy(b.astype(p.dyn.p.to_numpy().dtype))
-    _fill_poisson(n, solver.diag, solver.mstart, solver.mcol, solver.mval, solver.rhs, bf, solver.members)
-    solver.rows = n
+    x_true, p, solver = _known_system(n)
     tol = 1e-10 if p.dyn.p.to_numpy().dtype == np.float64 else 1e-5
     it, _ = solver.solve(p, tol, 10 * n, clamp_negative=False)
     naive = NaiveCG(solver)
