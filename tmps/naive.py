@@ -16,9 +16,25 @@ comparison understates what the sort bought), for ``tmps bench speed`` only; no 
 
 import numpy as np
 import taichi as ti
+from taichi.lang.util import to_numpy_type
 
 #: slots per padded row (the naive code's)
 WIDTH = 64
+
+
+@ti.kernel
+def _start(rows: ti.i32, diag: ti.template(), rhs: ti.template(), x: ti.template(), r: ti.template(),
+           z: ti.template(), p: ti.template()) -> ti.types.vector(2, ti.f64):
+    rz = ti.f64(0.0)
+    bb = ti.f64(0.0)
+    for k in range(rows):  # x = 0, r = b, z = p = r / diag
+        x[k] = 0.0
+        r[k] = rhs[k]
+        z[k] = rhs[k] / diag[k]
+        p[k] = z[k]
+        rz += ti.cast(r[k] * z[k], ti.f64)
+        bb += ti.cast(r[k] * r[k], ti.f64)
+    return ti.Vector([rz, bb])
 
 
 @ti.kernel
@@ -82,26 +98,21 @@ class NaiveCG:
         mcol, mval = solver.mcol.to_numpy()[:nnz], solver.mval.to_numpy()[:nnz]
         row = np.repeat(np.arange(rows), counts)
         slot = row * width + (np.arange(nnz) - start[row])
+        fdt = to_numpy_type(self.val.dtype)
         col = np.full(rows * width, -1, np.int32)
-        val = np.zeros(rows * width, mval.dtype)
+        val = np.zeros(rows * width, fdt)
         col[slot], val[slot] = mcol, mval
         self.col.from_numpy(col)
-        self.val.from_numpy(val.astype(self.val.to_numpy().dtype))
-        self.diag.from_numpy(solver.diag.to_numpy()[:rows].astype(self.diag.to_numpy().dtype))
-        self.rhs.from_numpy(solver.rhs.to_numpy()[:rows].astype(self.rhs.to_numpy().dtype))
+        self.val.from_numpy(val)
+        self.diag.from_numpy(solver.diag.to_numpy()[:rows].astype(fdt))
+        self.rhs.from_numpy(solver.rhs.to_numpy()[:rows].astype(fdt))
 
     def solve(self, tol: float, max_iter: int) -> tuple[int, float]:
         """From x = 0 to |r| / |b| < ``tol``; returns (iterations, relative residual)."""
-        b = self.rhs.to_numpy().astype(np.float64)
-        bb = float(b @ b)
+        rz, bb = (float(v) for v in _start(self.rows, self.diag, self.rhs, self.x, self.r, self.z, self.p))
         if bb == 0.0:
             return 0, 0.0
-        self.x.fill(0.0)
-        self.r.copy_from(self.rhs)
-        z = b / self.diag.to_numpy()
-        self.z.from_numpy(z.astype(self.z.to_numpy().dtype))
-        self.p.copy_from(self.z)
-        rz, rr, it = float(b @ z), bb, 0
+        rr, it = bb, 0
         while rr > tol * tol * bb and it < max_iter:
             pq = _matvec(self.rows, self.width, self.diag, self.col, self.val, self.p, self.q)
             upd = _update(self.rows, rz / pq, self.diag, self.p, self.q, self.x, self.r, self.z)
