@@ -37,10 +37,10 @@ def test_restart_matches_uninterrupted_run(tmp_path):
     assert ma["step"] == mb["step"] == n + m
     assert ma["t"] == pytest.approx(mb["t"], rel=1e-12)
     np.testing.assert_array_equal(ida, idb)  # same particles, same ids
-    # float atomics (cell-sort ranks, CG dot products) may reorder sums on 2 threads, so the runs are
-    # equal to round-off, amplified over 20 steps of a chaotic free-surface flow: far below 1e-6 d
-    d = straight.numerics.spacing
-    assert np.abs(xa - xb).max() < 1e-6 * d
+    # on the CPU every sum is added in a fixed order (stable cell sort, fixed-block CG dot products)
+    # and the checkpoint holds the whole state (pressure warm start, dt, order): the restarted run
+    # repeats the uninterrupted one bit for bit
+    np.testing.assert_array_equal(xa, xb)
     # the series continues without a duplicate row at the restart
     t = read_series(tmp_path / "b" / "series.csv")["t"]
     assert np.all(np.diff(t) > 0)

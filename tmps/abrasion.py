@@ -44,6 +44,7 @@ the impact count per class.
 import numpy as np
 import taichi as ti
 
+from . import backend
 from .state import Kind
 
 WALL, DUMMY = int(Kind.WALL), int(Kind.DUMMY)
@@ -296,8 +297,12 @@ def wear(nbodies: ti.i32, id_range: ti.i32, pinfo: ti.template(), binfo: ti.temp
          wear_class: ti.template(), class_impulse: ti.template(), class_impacts: ti.template(),
          column_of: ti.template(), partners: ti.template(), npartners: ti.template(), alpha_abr: float,
          r_abr: float, d: float) -> ti.i32:
-    """Eqs. 13-14 for every gravel whose wall repulsion acted this step on an erodible column."""
+    """Eqs. 13-14 for every gravel whose wall repulsion acted this step on an erodible column.
+
+    On the CPU the gravels are taken one after another, so the wear sums of a column two gravels
+    hit in one step, and the class impulse sums, add in a fixed order (few gravels hit a step)."""
     hits = 0
+    ti.loop_config(serialize=ti.static(backend.is_cpu()))
     for b in range(nbodies):
         j = log[b].hit
         if binfo[b].alive == 1 and log[b].impulse > 0.0 and j >= 0:

@@ -1,10 +1,10 @@
 """Do two runs of one scene agree? The same code on two backends or thread counts.
 
-A parallel sum adds in an order that depends on the backend (CPU threads,
-CUDA blocks) and on the thread count, so two runs of one scene differ by
-round-off, amplified by a chaotic free-surface flow; and the CG stops at a
-relative residual, so each step's pressures differ by up to about that
-tolerance. This module runs a scene twice, in two processes (``ti.init``
+On the CPU every sum over particles adds in a fixed order, so any two thread
+counts give the same bits. On CUDA some sums are atomic, in the order the
+hardware picks, so CPU and CUDA runs differ by round-off, amplified by a
+chaotic free-surface flow; and the CG stops at a relative residual, so each
+step's pressures differ by up to about that tolerance. This module runs a scene twice, in two processes (``ti.init``
 is once per process), each to the same step count, and compares the final
 checkpoints particle by particle (matched by stable id):
 
@@ -13,7 +13,7 @@ checkpoints particle by particle (matched by stable id):
 - ``dp``: max |p_a - p_b| relative to the peak pressure.
 
 ``tmps bench agree`` records it for CPU against CUDA (or 1 CPU thread
-against all of them); the tests bound it for the thread count.
+against all of them); the tests ask the same bits for the thread count.
 """
 
 from __future__ import annotations

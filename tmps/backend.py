@@ -66,6 +66,12 @@ def threads() -> int:
     return int(_state.get("threads", 1)) if _state.get("arch") == "cpu" else 1
 
 
+def is_cpu() -> bool:
+    """True on the CPU backend, where tmps adds floating-point sums in a fixed order (bit-identical
+    results on any thread count); on CUDA some are atomic sums in the order the hardware picks."""
+    return _state.get("arch") == "cpu"
+
+
 def current() -> dict[str, str]:
     """The arch and precision Taichi runs with; raises if :func:`init` was not called."""
     if not _state:

@@ -93,8 +93,8 @@ def body_types():
     # hit: the touched wall particle nearest the centroid this step (-1: none; ties: the lower index)
     log = ti.types.struct(impacts=ti.i32, touching=ti.i32, t_first=float, u_in=float, u_out=float,
                           zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32)
-    work = ti.types.struct(dp=vec3, dl=vec3, normal=vec3, contacts=ti.i32, pairs=ti.i32, push=float,
-                           push_dir=vec3, hit_key=ti.i64)
+    # pairs: the body's approaching gravel-gravel pairs this step (the collision shares its impulse)
+    work = ti.types.struct(pairs=ti.i32)
     return state, info, log, work
 
 
@@ -115,6 +115,28 @@ class Bodies:
         self.log.hit.fill(-1)
         self.used = 0          # slots 0 .. used-1 have been handed out
         self.next_id = 0
+        self.widest = 0        # particles of the largest body (the member table's width)
+        self.width = 0
+        self._table_tree = None
+
+    def index(self, p) -> None:
+        """Fill the member table: ``members[b * width + m]`` is the particle index of body b's m-th
+        particle in stable-id order, so each body sums over its particles in one fixed order
+        (momentum, wall contact, wall guard): the same bits on any thread count."""
+        if self.width < self.widest:
+            if self._table_tree is not None:
+                self._table_tree.destroy()
+            self.width = self.widest
+            fb = ti.FieldsBuilder()
+            self.first = ti.field(ti.i32)
+            self.members = ti.field(ti.i32)
+            fb.dense(ti.i, self.capacity).place(self.first)
+            fb.dense(ti.i, self.capacity * self.width).place(self.members)
+            self._table_tree = fb.finalize()
+        bad = index_members(p.n, self.used, p.info, self.info, self.first, self.members, self.width)
+        if bad:
+            raise ValueError(f"{bad} solid particles have ids outside their body's consecutive range "
+                             "(a body's particles must have consecutive ids, as Simulation.add_bodies gives them)")
 
     @property
     def active(self) -> bool:
@@ -141,6 +163,7 @@ class Bodies:
                 full[used:] = 0 if name != "hit" else -1
                 f.from_numpy(full)
         self.used, self.next_id = int(used), int(next_id)
+        self.widest = max(self.widest, int(np.max(arrays["info_count"], initial=0)))
 
     def table(self) -> dict[str, np.ndarray]:
         """The live bodies: id, class, centre, velocity, angular velocity, quaternion, impacts."""
@@ -152,9 +175,11 @@ class Bodies:
                 "mass": a["info_mass"][live], "slot": np.nonzero(live)[0]}
 
     def destroy(self) -> None:
-        if self._tree is not None:
-            self._tree.destroy()
-            self._tree = None
+        for name in ("_tree", "_table_tree"):
+            tree = getattr(self, name)
+            if tree is not None:
+                tree.destroy()
+                setattr(self, name, None)
 
 
 def body_properties(offsets: np.ndarray, d: float, rho_s: float):
@@ -273,57 +298,78 @@ def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(),
 
 
 @ti.kernel
-def rigidify(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
-             binfo: ti.template(), work: ti.template(), m_p: float):
-    """Reset each cluster to the rigid motion with the same linear and angular momentum."""
+def index_members(n: ti.i32, nbodies: ti.i32, info: ti.template(), binfo: ti.template(), first: ti.template(),
+                  table: ti.template(), width: ti.i32) -> ti.i32:
+    """``table[b * width + m]`` = the particle of body b with the m-th smallest id (a body's
+    particles have consecutive ids: they are created together); returns the particles whose id
+    is out of their body's range (0 unless that rule was broken)."""
     for b in range(nbodies):
-        work[b].dp = ti.Vector([0.0, 0.0, 0.0])
-        work[b].dl = ti.Vector([0.0, 0.0, 0.0])
+        first[b] = 2147483647
+    for i in range(n):
+        if info[i].kind == SOLID:
+            ti.atomic_min(first[info[i].body], info[i].id)
+    bad = 0
     for i in range(n):
         if info[i].kind == SOLID:
             b = info[i].body
-            r = quat_mat(state[b].q) @ info[i].offset
-            dvi = dyn[i].v - (state[b].v + state[b].w.cross(r))
-            work[b].dp += dvi
-            work[b].dl += r.cross(dvi)
+            m = info[i].id - first[b]
+            if m < binfo[b].count:
+                table[b * width + m] = i
+            else:
+                bad += 1
+    return bad
+
+
+@ti.kernel
+def rigidify(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
+             binfo: ti.template(), table: ti.template(), width: ti.i32, m_p: float):
+    """Reset each cluster to the rigid motion with the same linear and angular momentum."""
     for b in range(nbodies):
         if binfo[b].alive == 1:
-            state[b].v += work[b].dp / binfo[b].count
-            state[b].L += m_p * work[b].dl
+            dp = ti.Vector([0.0, 0.0, 0.0])
+            dl = ti.Vector([0.0, 0.0, 0.0])
+            R = quat_mat(state[b].q)
+            for m in range(binfo[b].count):  # the body's particles in id order
+                i = table[b * width + m]
+                r = R @ info[i].offset
+                dvi = dyn[i].v - (state[b].v + state[b].w.cross(r))
+                dp += dvi
+                dl += r.cross(dvi)
+            state[b].v += dp / binfo[b].count
+            state[b].L += m_p * dl
             state[b].w = omega(state[b].q, binfo[b].inv_inertia, state[b].L)
 
 
 @ti.kernel
-def repel(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-          nb_end: ti.template(), nb_j: ti.template(), state: ti.template(), binfo: ti.template(), work: ti.template(),
-          log: ti.template(), dist: float, alpha: float, t: float, d: float, dt: float):
+def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
+          nb_end: ti.template(), nb_j: ti.template(), state: ti.template(), binfo: ti.template(),
+          table: ti.template(), width: ti.i32, log: ti.template(), dist: float, alpha: float, t: float,
+          d: float, dt: float):
     """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it."""
     for b in range(nbodies):
-        work[b].normal = ti.Vector([0.0, 0.0, 0.0])
-        work[b].contacts = 0
-        work[b].hit_key = ti.i64(NO_HIT)
         log[b].impulse = 0.0
-    for i in range(n):
-        if info[i].kind == SOLID:
-            b = info[i].body
-            xi = rigid_position(state, info, i)
-            for k in range(nb_start[i], nb_end[i]):
-                j = nb_j[k]
-                if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
-                    work[b].normal += info[j].normal
-                    work[b].contacts += 1
-                    # the touched wall particle nearest the centroid: distance (in d / 2^16) | index
-                    r = ti.cast((dyn[j].x - state[b].c).norm() / d * 65536.0, ti.i64)
-                    ti.atomic_min(work[b].hit_key, (r << 32) | ti.cast(j, ti.i64))
-    for b in range(nbodies):
         log[b].hit = -1
-        if work[b].hit_key != ti.i64(NO_HIT):
-            log[b].hit = ti.cast(work[b].hit_key & ti.i64(0xFFFFFFFF), ti.i32)
         if binfo[b].alive == 1:
+            normal = ti.Vector([0.0, 0.0, 0.0])
+            contacts = 0
+            hit_key = ti.i64(NO_HIT)
+            for m in range(binfo[b].count):
+                i = table[b * width + m]
+                xi = rigid_position(state, info, i)
+                for k in range(nb_start[i], nb_end[i]):
+                    j = nb_j[k]
+                    if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
+                        normal += info[j].normal
+                        contacts += 1
+                        # the touched wall particle nearest the centroid: distance (in d / 2^16) | index
+                        r = ti.cast((dyn[j].x - state[b].c).norm() / d * 65536.0, ti.i64)
+                        hit_key = ti.min(hit_key, (r << 32) | ti.cast(j, ti.i64))
+            if hit_key != ti.i64(NO_HIT):
+                log[b].hit = ti.cast(hit_key & ti.i64(0xFFFFFFFF), ti.i32)
             touching = 0
-            if work[b].contacts > 0 and work[b].normal.norm() > 0.0:
+            if contacts > 0 and normal.norm() > 0.0:
                 touching = 1
-                zeta = work[b].normal.normalized()
+                zeta = normal.normalized()
                 u = state[b].v.dot(zeta)
                 if u < 0.0:
                     dv = -(1.0 + alpha) * u * zeta
@@ -358,7 +404,8 @@ def integrate(nbodies: ti.i32, state: ti.template(), binfo: ti.template(), dt: f
 
 @ti.kernel
 def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-          nb_end: ti.template(), nb_j: ti.template(), state: ti.template(), binfo: ti.template(), work: ti.template(), d: float):
+          nb_end: ti.template(), nb_j: ti.template(), state: ti.template(), binfo: ti.template(),
+          table: ti.template(), width: ti.i32, d: float):
     """Solid particles follow their body; then the wall guard (no particle centre less than
     d/2 above a wall particle's face plane, the fluid's rule)."""
     for i in range(n):
@@ -368,30 +415,27 @@ def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
             dyn[i].x = state[b].c + r
             dyn[i].v = state[b].v + state[b].w.cross(r)
     for b in range(nbodies):
-        work[b].push = 0.0
-        work[b].push_dir = ti.Vector([0.0, 0.0, 0.0])
-    for i in range(n):
-        if info[i].kind == SOLID:
-            b = info[i].body
-            hmin, nrm, _vw = nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d)
-            if hmin < 0.5 * d:
-                ti.atomic_max(work[b].push, 0.5 * d - hmin)
-                work[b].push_dir += (0.5 * d - hmin) * nrm
-    for b in range(nbodies):
-        if binfo[b].alive == 1 and work[b].push > 0.0:
-            u = work[b].push_dir.normalized()
-            work[b].push_dir = work[b].push * u
-            state[b].c += work[b].push * u
-            vn = state[b].v.dot(u)
-            if vn < 0.0:
-                state[b].v -= vn * u
-    for i in range(n):
-        if info[i].kind == SOLID:
-            b = info[i].body
-            if work[b].push > 0.0:
-                dyn[i].x += work[b].push_dir
-                r = quat_mat(state[b].q) @ info[i].offset
-                dyn[i].v = state[b].v + state[b].w.cross(r)
+        if binfo[b].alive == 1:
+            push = 0.0
+            push_dir = ti.Vector([0.0, 0.0, 0.0])
+            for m in range(binfo[b].count):
+                i = table[b * width + m]
+                hmin, nrm, _vw = nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d)
+                if hmin < 0.5 * d:
+                    push = ti.max(push, 0.5 * d - hmin)
+                    push_dir += (0.5 * d - hmin) * nrm
+            if push > 0.0:
+                u = push_dir.normalized()
+                shift = push * u
+                state[b].c += shift
+                vn = state[b].v.dot(u)
+                if vn < 0.0:
+                    state[b].v -= vn * u
+                R = quat_mat(state[b].q)
+                for m in range(binfo[b].count):
+                    i = table[b * width + m]
+                    dyn[i].x += shift
+                    dyn[i].v = state[b].v + state[b].w.cross(R @ info[i].offset)
 
 
 @ti.func

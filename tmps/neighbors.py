@@ -103,10 +103,28 @@ def _bin_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cell: ti.temp
 
 
 @ti.kernel
-def _dest_dense(n: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.template(),
-                dest: ti.template()):
+def _dest_dense(n: ti.i32, ncell: ti.i32, cell: ti.template(), rank: ti.template(), start: ti.template(),
+                order: ti.template(), dest: ti.template()):
+    """Slot of particle i in the sorted order: its cell's block, and within it the particles in
+    their present order (a stable sort). The atomic ranks of :func:`_bin_dense` give each
+    particle a place in its cell's block, but in whatever order the threads took them; sorting
+    each block by particle index makes the order, and every neighbour sum after it, the same on
+    any thread count."""
     for i in range(n):
-        dest[i] = start[cell[i]] + rank[i]
+        order[start[cell[i]] + rank[i]] = i
+    for c in range(ncell):
+        a, b = start[c], start[c + 1]
+        for s in range(a + 1, b):  # insertion sort: a cell holds a few tens of particles at most
+            v = order[s]
+            t = s
+            while t > a:
+                if order[t - 1] <= v:
+                    break
+                order[t] = order[t - 1]
+                t -= 1
+            order[t] = v
+    for s in range(n):
+        dest[order[s]] = s
 
 
 @ti.func
@@ -226,18 +244,20 @@ class DenseGrid:
         self.start = ti.field(ti.i32)
         self.sums = ti.field(ti.i32)
         self.dest = ti.field(ti.i32)
+        self.order = ti.field(ti.i32)    # particle of each sorted slot
         fb.dense(ti.i, spec.ncell).place(self.count)
         fb.dense(ti.i, spec.ncell).place(self.movers)
         fb.dense(ti.i, spec.ncell + 1).place(self.start)
         fb.dense(ti.i, block_count(spec.ncell) + 1).place(self.sums)
         fb.dense(ti.i, capacity).place(self.dest)
+        fb.dense(ti.i, capacity).place(self.order)
         self._tree = fb.finalize()
 
     def bin(self, p) -> None:
         lo, inv_h, dims = self.spec.args()
         _bin_dense(p.n, p.dyn, p.info, p.cell, p.rank, self.count, self.movers, self.spec.ncell, lo, inv_h, dims)
         exclusive_scan(self.count, self.spec.ncell, self.start, self.sums)
-        _dest_dense(p.n, p.cell, p.rank, self.start, self.dest)
+        _dest_dense(p.n, self.spec.ncell, p.cell, p.rank, self.start, self.order, self.dest)
         reorder(p.n, p.dyn, p.info, p.dyn_sorted, p.info_sorted, self.dest)
 
     def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:

@@ -76,13 +76,14 @@ def advance(sim, timers: dict | None = None) -> dict:
         b, nb, contact = sim.bodies, sim.bodies.used, sol.contact_distance * d.d
         rigid.collide(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.info, b.work, contact,
                       sol.gravel_restitution, sim.particle_mass_solid, p.dv)  # gravel-gravel impulses
-        rigid.rigidify(p.n, nb, p.dyn, p.info, b.state, b.info, b.work,
+        b.index(p)                                                   # each body's particles, id order
+        rigid.rigidify(nb, p.dyn, p.info, b.state, b.info, b.members, b.width,
                        sim.particle_mass_solid)                      # clusters -> rigid, same momentum
-        rigid.repel(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.state, b.info, b.work, b.log,
-                    contact, sol.repulsion, sim.t + dt, d.d, dt)     # eqs. 11-12: wall repulsion
+        rigid.repel(nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.state, b.info, b.members, b.width,
+                    b.log, contact, sol.repulsion, sim.t + dt, d.d, dt)  # eqs. 11-12: wall repulsion
         rigid.integrate(nb, b.state, b.info, dt)                     # centre, orientation (midpoint)
-        rigid.place(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.state, b.info, b.work,
-                    d.d)                                             # particles follow; wall guard
+        rigid.place(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.state, b.info, b.members,
+                    b.width, d.d)                                    # particles follow; wall guard
         mark("gravel")
         if sim.bed is not None:
             ab = sim.cfg.abrasion

@@ -6,8 +6,9 @@ offset) in the order the simulation holds them, every body array (state,
 properties, impact log), the bed's wear state when the scene has one, the clock (t, step, and the dt chosen for
 the next step), the output bookkeeping (frames written, next frame and
 series times) and the resolved config it was made with. Restoring it and
-stepping on reproduces the uninterrupted run up to the round-off of
-floating-point atomics (see the restart test for the bound).
+stepping on reproduces the uninterrupted run bit for bit on the CPU (every
+sum there adds in a fixed order; the restart test asks the same bits), and
+up to the round-off of atomic sums on CUDA.
 """
 
 from __future__ import annotations

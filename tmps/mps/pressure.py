@@ -26,7 +26,9 @@ neighbour row i (written in one pass).
 
 The solve is Jacobi-preconditioned CG on the unknowns of the solved
 particles, warm-started from the last pressure, stopped at a relative
-residual ``|b - A p| / |b| < tol``. Dot products accumulate in float64.
+residual ``|b - A p| / |b| < tol``. Dot products accumulate in float64; on the
+CPU as block sums added in a fixed order (``DOT_BLOCKS``), so a solve gives the
+same bits on any number of threads.
 The off-diagonal entries may be stored in float32 (``numerics.matrix_precision``):
 the solve is then that of a matrix A' within 6e-8 (relative, per entry) of A,
 whose solution differs from A's by at most cond(A) 6e-8, well inside the
@@ -38,6 +40,7 @@ cond(A) 1e-6 that the residual tolerance already allows. An entry then costs
 
 import taichi as ti
 
+from .. import backend
 from ..scan import block_count, exclusive_scan
 from ..lanes import spread
 from ..state import Kind, place_soa
@@ -54,6 +57,13 @@ MATRIX_PRECISIONS = ("f32", "full")
 
 #: CG iterations queued between host read-backs of the residual
 READBACK_EVERY = 8
+
+#: partial sums of each CG dot product on the CPU: rows are grouped into this many blocks of
+#: ceil(rows / DOT_BLOCKS) consecutive rows, a grouping fixed by the row count alone, so a solve
+#: adds the same numbers in the same order on any number of threads. Many blocks, because Taichi's
+#: CPU range-for hands out at least 512 iterations a task (fewer run on one thread); the serial
+#: sum of the partials then costs about 10 us a reduction.
+DOT_BLOCKS = 8192
 
 
 @ti.kernel
@@ -129,70 +139,139 @@ def _compact(rows: ti.i32, start_in: ti.template(), count: ti.template(), col_in
             val[start[k] + m] = ti.cast(val_in[start_in[k] + m], vt)
 
 
+@ti.func
+def _row_times(k, diag, mstart, mcol, mval, v):
+    """(A v)_k: the diagonal and the row's stored entries."""
+    s = diag[k] * v[k]
+    for e in range(mstart[k], mstart[k + 1]):
+        s += ti.cast(mval[e], float) * v[mcol[e]]
+    return s
+
+
+@ti.func
+def _parts_total(nb, part, m: ti.template()):
+    """The sums of the first ``m`` columns of ``part[0 .. nb)``, added in block order (serial)."""
+    t = ti.Vector.zero(ti.f64, 3)
+    ti.loop_config(serialize=True)  # a top-level loop: serial, so the order is fixed
+    for b in range(nb):
+        for c in ti.static(range(m)):
+            t[c] += part[b][c]
+    return t
+
+
+@ti.func
+def _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q):
+    rk = rhs[k] - _row_times(k, diag, mstart, mcol, mval, x)
+    zk = rk / diag[k]
+    r[k] = rk
+    z[k] = zk
+    q[k] = zk
+    return f64x3(ti.cast(rk, ti.f64) * zk, ti.cast(rhs[k], ti.f64) * rhs[k], ti.cast(rk, ti.f64) * rk)
+
+
 @ti.kernel
-def _cg_init(rows: ti.i32, n: ti.i32, dyn: ti.template(), members: ti.template(), diag: ti.template(),
-             rhs: ti.template(), mstart: ti.template(), mcol: ti.template(), mval: ti.template(),
-             x: ti.template(), r: ti.template(), z: ti.template(), q: ti.template()) -> f64x3:
+def _cg_init(fixed: ti.template(), per: ti.i32, rows: ti.i32, n: ti.i32, dyn: ti.template(), members: ti.template(),
+             diag: ti.template(), rhs: ti.template(), mstart: ti.template(), mcol: ti.template(),
+             mval: ti.template(), x: ti.template(), r: ti.template(), z: ti.template(), q: ti.template(),
+             part: ti.template()) -> f64x3:
+    """Warm start x = p, r = b - A x, z = q = r / diag; returns (r.z, b.b, r.r).
+
+    With ``fixed`` (the CPU) the dot products are summed per block of ``per`` rows, in row order,
+    and the block sums in block order: the same additions whatever the thread count."""
     for k in range(rows):
         x[k] = dyn[members[k]].p  # warm start: the last pressure
     for i in range(n):
         dyn[i].p = 0.0  # the unknowns come back in _scatter; the rest are Dirichlet p = 0
-    rz = ti.f64(0.0)
-    bb = ti.f64(0.0)
-    rr = ti.f64(0.0)
-    for k in range(rows):
-        s = diag[k] * x[k]
-        for e in range(mstart[k], mstart[k + 1]):
-            s += ti.cast(mval[e], float) * x[mcol[e]]
-        rk = rhs[k] - s
-        zk = rk / diag[k]
-        r[k] = rk
-        z[k] = zk
-        q[k] = zk
-        rz += ti.cast(rk, ti.f64) * zk
-        bb += ti.cast(rhs[k], ti.f64) * rhs[k]
-        rr += ti.cast(rk, ti.f64) * rk
-    return f64x3(rz, bb, rr)
+    out = f64x3(0.0, 0.0, 0.0)
+    if ti.static(fixed):
+        for bk in range((rows + per - 1) // per):
+            acc = f64x3(0.0, 0.0, 0.0)
+            for k in range(bk * per, ti.min(rows, (bk + 1) * per)):
+                acc += _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q)
+            part[bk] = acc
+        out = _parts_total((rows + per - 1) // per, part, 3)
+    else:
+        for k in range(rows):
+            out += _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q)
+    return out
+
+
+@ti.func
+def _update_row(k, alpha, diag, x, q, aq, r, z):
+    """x += alpha q, r -= alpha Aq, z = r / diag; returns (r.z, r.r) of the row."""
+    x[k] += alpha * q[k]
+    rk = r[k] - alpha * aq[k]
+    zk = rk / diag[k]
+    r[k] = rk
+    z[k] = zk
+    return f64x3(ti.cast(rk, ti.f64) * zk, ti.cast(rk, ti.f64) * rk, 0.0)
 
 
 @ti.kernel
-def _cg_iteration(rows: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: ti.template(),
-                  mval: ti.template(), x: ti.template(), q: ti.template(), aq: ti.template(),
-                  r: ti.template(), z: ti.template(), cg: ti.template()):
+def _cg_iteration(fixed: ti.template(), per: ti.i32, rows: ti.i32, diag: ti.template(), mstart: ti.template(),
+                  mcol: ti.template(), mval: ti.template(), x: ti.template(), q: ti.template(),
+                  aq: ti.template(), r: ti.template(), z: ti.template(), cg: ti.template(),
+                  part: ti.template()):
     """One whole Jacobi-PCG iteration in one launch (the scalars live in ``cg``).
 
     Top-level loops run in order, so a reduction finished in one loop is read
     by the next: (1) Aq = A q and q.Aq; (2) x += alpha q, r -= alpha Aq,
     z = r / diag, r.z and r.r; (3) q = z + beta q. After convergence
     (r.r <= tol^2 b.b) further launches do nothing, so the host may queue
-    several iterations between read-backs.
+    several iterations between read-backs. With ``fixed`` (the CPU) the dot
+    products are added in a fixed order (see :func:`_cg_init`), and step (2)
+    is two loops: the updates alone (a flat loop, which LLVM vectorises; with the
+    sums inside the per-block loops it ran 2x slower, measured), then r.z and r.r
+    per block; on CUDA the sums are atomic, in the order the hardware picks.
     """
+    nb = (rows + per - 1) // per
     qaq = ti.f64(0.0)
-    for k in range(rows):
-        if cg[None].done == 0:
-            s = diag[k] * q[k]
-            for e in range(mstart[k], mstart[k + 1]):
-                s += ti.cast(mval[e], float) * q[mcol[e]]
-            aq[k] = s
-            qaq += ti.cast(q[k], ti.f64) * s
+    if ti.static(fixed):
+        for bk in range(nb):
+            if cg[None].done == 0:
+                acc = ti.f64(0.0)
+                for k in range(bk * per, ti.min(rows, (bk + 1) * per)):
+                    s = _row_times(k, diag, mstart, mcol, mval, q)
+                    aq[k] = s
+                    acc += ti.cast(q[k], ti.f64) * s
+                part[bk][0] = acc
+        qaq = _parts_total(nb, part, 1)[0]
+    else:
+        for k in range(rows):
+            if cg[None].done == 0:
+                s = _row_times(k, diag, mstart, mcol, mval, q)
+                aq[k] = s
+                qaq += ti.cast(q[k], ti.f64) * s
     if cg[None].done == 0:
         if qaq > 0.0:
             cg[None].alpha = cg[None].rz / qaq
         else:
             cg[None].done = 2  # breakdown: the matrix is not positive definite on q
-    rz = ti.f64(0.0)
-    rr = ti.f64(0.0)
-    for k in range(rows):
-        if cg[None].done == 0:
-            alpha = ti.cast(cg[None].alpha, float)
-            x[k] += alpha * q[k]
-            rk = r[k] - alpha * aq[k]
-            zk = rk / diag[k]
-            r[k] = rk
-            z[k] = zk
-            rz += ti.cast(rk, ti.f64) * zk
-            rr += ti.cast(rk, ti.f64) * rk
+    sums = f64x3(0.0, 0.0, 0.0)
+    if ti.static(fixed):
+        for k in range(rows):  # the updates alone: a streaming loop the compiler vectorises
+            if cg[None].done == 0:
+                alpha = ti.cast(cg[None].alpha, float)
+                x[k] += alpha * q[k]
+                rk = r[k] - alpha * aq[k]
+                r[k] = rk
+                z[k] = rk / diag[k]
+        for bk in range(nb):  # then r.z and r.r in fixed-order block sums
+            if cg[None].done == 0:
+                rz_b = ti.f64(0.0)
+                rr_b = ti.f64(0.0)
+                for k in range(bk * per, ti.min(rows, (bk + 1) * per)):
+                    rk = ti.cast(r[k], ti.f64)
+                    rz_b += rk * z[k]
+                    rr_b += rk * rk
+                part[bk] = f64x3(rz_b, rr_b, 0.0)
+        sums = _parts_total(nb, part, 2)
+    else:
+        for k in range(rows):
+            if cg[None].done == 0:
+                sums += _update_row(k, ti.cast(cg[None].alpha, float), diag, x, q, aq, r, z)
     if cg[None].done == 0:
+        rz, rr = sums[0], sums[1]
         cg[None].beta = rz / cg[None].rz
         cg[None].rz = rz
         cg[None].rr = rr
@@ -252,6 +331,10 @@ class PressureSolver:
             fb.dense(ti.i, block_count(capacity) + 1).place(f)
         self.cg = CGScalars.field()
         fb.place(self.cg)
+        # CPU: dot products in fixed-order block sums (bit-identical on any thread count); CUDA: atomics
+        self.fixed = backend.is_cpu()
+        self.part = ti.Vector.field(3, ti.f64)
+        fb.dense(ti.i, DOT_BLOCKS).place(self.part)
         self._tree = fb.finalize()
         self._slot_tree = None
         self._scratch_tree = None
@@ -311,8 +394,9 @@ class PressureSolver:
         read-backs of the residual; iterations past convergence are no-ops.
         """
         rows = self.rows
-        rz, bb, rr = _cg_init(rows, p.n, p.dyn, self.members, self.diag, self.rhs, self.mstart, self.mcol,
-                              self.mval, self.x, self.r, self.z, self.q)
+        per = max(1, -(-rows // DOT_BLOCKS))  # rows per partial sum
+        rz, bb, rr = _cg_init(self.fixed, per, rows, p.n, p.dyn, self.members, self.diag, self.rhs, self.mstart, self.mcol,
+                              self.mval, self.x, self.r, self.z, self.q, self.part)
         if bb == 0.0:  # p stays 0 everywhere
             return 0, 0.0
         tol2 = tol * tol * bb
@@ -324,8 +408,8 @@ class PressureSolver:
         while queued < max_iter:
             batch = min(READBACK_EVERY, max_iter - queued)
             for _ in range(batch):
-                _cg_iteration(rows, self.diag, self.mstart, self.mcol, self.mval, self.x, self.q, self.aq,
-                              self.r, self.z, cg)
+                _cg_iteration(self.fixed, per, rows, self.diag, self.mstart, self.mcol, self.mval, self.x, self.q,
+                              self.aq, self.r, self.z, cg, self.part)
             queued += batch
             if cg[None].done != 0:
                 break
