@@ -1,6 +1,7 @@
 """Jacobi-PCG on a known SPD system."""
 
 import numpy as np
+import pytest
 import taichi as ti
 
 from tmps.mps.pressure import PressureSolver
@@ -29,8 +30,9 @@ def _known_system(n: int = 400):
     """(x*, particles, solver) with the solver holding A x = b for a known x*."""
     rng = np.random.default_rng(3)
     x_true = rng.normal(size=n)
-    A = np.diag(2.0 + 0.5 * (np.arange(n) % 3)) - np.eye(n, k=1) - np.eye(n, k=-1)
-    b = A @ x_true
+    b = (2.0 + 0.5 * (np.arange(n) % 3)) * x_true  # A x*, A = tridiag(-1, 2 + s_i, -1)
+    b[:-1] -= x_true[1:]
+    b[1:] -= x_true[:-1]
     p = particles_from(np.zeros((n, 3)))
     solver = PressureSolver(n, 2 * n)
     bf = ti.field(float, shape=n)
@@ -40,9 +42,14 @@ def _known_system(n: int = 400):
     return x_true, p, solver
 
 
-def test_jacobi_pcg_solves_known_spd_system():
-    n = 400
+# fixed: the CPU's dot products in fixed-order block sums; False: the atomic sums CUDA runs, here
+# on the CPU so the CI runs that path too. 20000 rows: more than DOT_BLOCKS (8192), so a block
+# holds 3 rows and the last one 2 (20000 = 6666 x 3 + 2); 400: a block a row
+@pytest.mark.parametrize("fixed", [True, False], ids=["fixed_order", "atomic"])
+@pytest.mark.parametrize("n", [400, 20000])
+def test_jacobi_pcg_solves_known_spd_system(n, fixed):
     x_true, p, solver = _known_system(n)
+    solver.fixed = fixed
     it, res = solver.solve(p, 1e-10, 10 * n, clamp_negative=False)
     x = p.dyn.p.to_numpy()
     dtype_eps = np.finfo(x.dtype).eps
@@ -51,7 +58,8 @@ def test_jacobi_pcg_solves_known_spd_system():
     # error bound: |x - x*| <= cond(A) * residual; cond(A) of this matrix is below 10
     assert np.linalg.norm(x - x_true) / np.linalg.norm(x_true) < 10 * max(res, 1e3 * dtype_eps)
     # CG in exact arithmetic converges in at most n iterations; Jacobi PCG here in far fewer
-    assert it <= n
+    # (cond(A) < 10 whatever n: a few tens)
+    assert it <= min(n, 100)
     # warm start from the solution: already converged, zero iterations
     it2, _ = solver.solve(p, 1e-6, 10 * n, clamp_negative=False)
     assert it2 == 0

@@ -56,8 +56,10 @@ def test_deep_pressure_is_rho_g_h(settled):
     assert deep.sum() > 100
     p, h = s["p_mean"][deep], h[deep]
     rel = p / (rho * g * h) - 1.0
-    # Measured over eight runs of this code on one machine (runs differ: parallel sums differ in
-    # their last bits from run to run, and the resting tank's particle-scale motion is chaotic).
+    # Measured over eight runs on one machine at a9f39dc, whose 2-thread runs differed in the last
+    # bits of parallel sums (the CPU now adds them in a fixed order: one result on any thread
+    # count). The resting tank's particle-scale motion is chaotic, so that spread is what any
+    # last-bit change (a summation order, a compiler, another CPU) moves these figures by.
     # issue bound: the time-averaged pressure of particles deeper than 3 d within 5 % of rho g h,
     # over those particles together (measured -0.2 to +2.1 %)
     assert abs(rel.mean()) < 0.05, f"mean of p / rho g h - 1 = {100 * rel.mean():+.2f} %"
@@ -100,8 +102,8 @@ def test_kinetic_energy_does_not_grow(settled):
     # released potential energy becomes particle-scale noise (neighbour velocities are
     # uncorrelated), near its peak until ~1.2 s, then slowly decaying (two 3 s runs: 2.7-3.0e-3 J in
     # 0.75-1.25 s, 1.5e-3 J in 2.5-3 s). Here the middle third (0.5-1 s) and the last (1-1.5 s)
-    # both sit on that peak, so their ratio is noise around 1: 0.95 to 1.07 in seven runs of this
-    # code (runs differ in the last bits of parallel sums, and the motion is chaotic). A growing
+    # both sit on that peak, so their ratio is noise around 1: 0.95 to 1.07 in seven runs that
+    # differed in the last bits of parallel sums (a9f39dc; see above). A growing
     # rest state is what the bound must catch: the textbook number-density source (gamma 1,
     # re_lap 2.1), whose rest state grows, gives 1.84 in `tmps bench ppe`, the mixed source with
     # gamma 0.2 1.25-1.58; 1.25 sits above the default's spread and at or below those.

@@ -17,6 +17,9 @@
 - ``tradeoff``: speed against error over resolutions and solver settings
   (dam break) and on the peer tank, a table and a plot with the peers'
   figures drawn in.
+- ``order``: the CG with its dot products in fixed-order blocks (the CPU's
+  default: the same bits on any thread count) against atomic sums, on the
+  6.9 mm peer tank's system (defaults and the naive's PPE).
 - ``agree``: not a timing: the dam break and the channel on one CPU thread
   against all of them and, with ``--arch cuda``, against CUDA, compared
   particle by particle (:mod:`tmps.agree`).
@@ -414,6 +417,57 @@ def _naive_side_by_side(sim, max_iter: int, tol: float = 1e-6, repeats: int = 3)
     return best
 
 
+def bench_order(args) -> None:
+    """The fused CG with its dot products in fixed-order block sums (the CPU's default: one result
+    on any thread count) against atomic sums (the order the threads happen to take), on one
+    assembled system, alternating, from p = 0 to 1e-6."""
+    import statistics
+
+    import taichi as ti
+
+    from . import backend, scene
+    from .simulation import Simulation
+
+    backend.init(args.arch, args.precision)
+    if not backend.is_cpu():
+        raise TmpsError("tmps bench order compares the CPU's two summation orders: run it with --arch cpu")
+    repeats = 3 if args.quick else 7
+    lines = [f"Taichi triad (float64), this process: **{triad_bandwidth():.1f} GB/s**; {args.precision}; the "
+             f"system of the 5th step; each solve from p = 0 to a relative residual of 1e-6, the two orders "
+             f"alternating, {repeats} solves each.", "",
+             "| case | PPE unknowns | nnz | CG it (fixed / atomic) | fixed order: best, median ms an it | "
+             "atomic: best, median ms an it | fixed / atomic (best) | solutions differ (of peak p) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for label, name, preset, over in SPEED_CASES[2:4]:
+        sc = scene.load(name)
+        cfg = sc.config(preset, over + [{"numerics": {"precision": args.precision}}])
+        with Simulation(cfg, sc.build(cfg)) as sim:
+            for _ in range(5):
+                sim.advance()
+            solver, p = sim.solver, sim.particles
+            times, its, xs = {True: [], False: []}, {}, {}
+            try:
+                for _ in range(repeats):
+                    for fixed in (True, False):
+                        solver.fixed = fixed
+                        p.dyn.p.fill(0.0)
+                        ti.sync()
+                        t0 = time.perf_counter()
+                        its[fixed], _ = solver.solve(p, 1e-6, cfg.numerics.cg_max_iter, False)
+                        ti.sync()
+                        times[fixed].append(time.perf_counter() - t0)
+                        xs[fixed] = solver.x.to_numpy()[: solver.rows].astype(np.float64)
+            finally:
+                solver.fixed = True
+            rows, nnz = solver.rows, solver.nnz
+        ms = {k: (1e3 * min(v) / its[k], 1e3 * statistics.median(v) / its[k]) for k, v in times.items()}
+        diff = float(np.abs(xs[True] - xs[False]).max() / max(np.abs(xs[False]).max(), 1e-300))
+        lines.append(f"| {label} | {rows} | {nnz} | {its[True]} / {its[False]} | {ms[True][0]:.2f}, {ms[True][1]:.2f} | "
+                     f"{ms[False][0]:.2f}, {ms[False][1]:.2f} | {ms[True][0] / ms[False][0]:.2f} | {diff:.1e} |")
+    append(args.file, "CG: fixed-order against atomic dot products", " ".join(["tmps", *sys.argv[1:]]), lines,
+           args.arch)
+
+
 def bench_channel(args) -> None:
     """The channel's ci preset: throughput next to its discharge and depth errors, and the time of each
     stage per step (the gravel, abrasion and boundary stages included)."""
@@ -624,6 +678,8 @@ def main(args) -> int:
         bench_ppe(args)
     if what in ("speed", "all"):
         bench_speed(args)
+    if what == "order" or (what == "all" and args.arch == "cpu"):  # the CPU's two orders; CUDA has one
+        bench_order(args)
     if what in ("channel", "all"):
         bench_channel(args)
     if what in ("tradeoff", "all"):
