@@ -12,6 +12,10 @@ Each body has, in its own SNode tree (struct-of-arrays, ``capacity`` slots):
 A solid particle (``Kind.SOLID``) stores its body slot and its rest offset
 ``s_i`` (body frame, from the centre of mass); its position is always
 ``c + R(q) s_i`` and its velocity ``v + w x R(q) s_i`` at the end of a step.
+A body's particles have consecutive ids; each step :meth:`Bodies.index` lists
+them in id order (the member table), and every sum over a body's particles
+runs over that list, in one thread, so it adds in the same order on any
+number of threads.
 
 **Passively moving solid** (Koshizuka, Nobe & Oka 1998). The solid
 particles go through the fluid stages like water (viscosity, gravity, the
