@@ -70,6 +70,7 @@ is pushed back out along the mean normal and loses its velocity into the wall.
 import numpy as np
 import taichi as ti
 
+from .gravel import CLASSES as GRAVEL_CLASSES
 from .mps.operators import nearest_face
 from .state import Kind
 
@@ -119,28 +120,36 @@ class Bodies:
         self.log.hit.fill(-1)
         self.used = 0          # slots 0 .. used-1 have been handed out
         self.next_id = 0
-        self.widest = 0        # particles of the largest body (the member table's width)
-        self.width = 0
+        self.widest = 0        # particles of the largest body
+        self.width = 0         # the member table's width (at least ``widest``)
         self._table_tree = None
+        self._alloc_members(max(GRAVEL_CLASSES))
 
     def index(self, p) -> None:
         """Fill the member table: ``members[b * width + m]`` is the particle index of body b's m-th
         particle in stable-id order, so each body sums over its particles in one fixed order
         (momentum, wall contact, wall guard): the same bits on any thread count."""
         if self.width < self.widest:
-            if self._table_tree is not None:
-                self._table_tree.destroy()
-            self.width = self.widest
-            fb = ti.FieldsBuilder()
-            self.first = ti.field(ti.i32)
-            self.members = ti.field(ti.i32)
-            fb.dense(ti.i, self.capacity).place(self.first)
-            fb.dense(ti.i, self.capacity * self.width).place(self.members)
-            self._table_tree = fb.finalize()
+            self._alloc_members(self.widest)
         bad = index_members(p.n, self.used, p.info, self.info, self.first, self.members, self.width)
         if bad:
             raise ValueError(f"{bad} solid particles have ids outside their body's consecutive range "
                              "(a body's particles must have consecutive ids, as Simulation.add_bodies gives them)")
+
+    def _alloc_members(self, width: int) -> None:
+        """The member table, ``width`` slots a body: sized for the largest gravel class from the start,
+        since a new table is a new field and the body kernels compile again for it (a table grown
+        when the first class-32 gravel arrived cost the channel's paper run 1.3 s of compilation
+        inside its timed steps); only a larger body (a meshed gravel) grows it."""
+        if self._table_tree is not None:
+            self._table_tree.destroy()
+        self.width = int(width)
+        fb = ti.FieldsBuilder()
+        self.first = ti.field(ti.i32)
+        self.members = ti.field(ti.i32)
+        fb.dense(ti.i, self.capacity).place(self.first)
+        fb.dense(ti.i, self.capacity * self.width).place(self.members)
+        self._table_tree = fb.finalize()
 
     @property
     def active(self) -> bool:
