@@ -7,7 +7,7 @@ import pytest
 
 from helpers import make_cfg
 from tmps import gravel, scene
-from tmps.errors import ConfigError
+from tmps.errors import ConfigError, TmpsError
 from tmps.io import checkpoint
 from tmps.simulation import BodySpec, Layout, Simulation
 
@@ -80,6 +80,22 @@ def test_free_flight_keeps_momentum_and_shape():
     dist = lambda x: np.linalg.norm(x[:, None] - x[None], axis=-1)
     assert np.abs(dist(after["x"]) - dist(before["x"])).max() < 1e-12
     assert np.linalg.norm(after["x"].mean(0) - before["x"].mean(0)) > 0.02  # it did move (0.3 s x 0.11 m/s)
+
+
+def test_a_body_whose_ids_are_not_consecutive_is_refused():
+    # each step lists a body's particles by id - (its smallest id) in a table of the body's size;
+    # an id past that range would land in another body's row, so the step stops with a message
+    d = 0.01
+    cfg = make_cfg(physics={"gravity": [0, 0, 0]}, numerics={"spacing": d})
+    spec = BodySpec(offsets=gravel.class_offsets(8, d), centre=(0.0, 0.0, 0.0))
+    lay = Layout(x=np.zeros((0, 3)), kind=np.zeros(0), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=[spec])
+    with Simulation(cfg, lay) as sim:
+        sim.advance()  # consecutive ids (as add_bodies gives them): fine
+        ids = sim.particles.info.id.to_numpy()
+        ids[sim.particles.n - 1] += 100
+        sim.particles.info.id.from_numpy(ids)
+        with pytest.raises(TmpsError, match="consecutive"):
+            sim.advance()
 
 
 def test_torque_free_spin_keeps_energy():

@@ -70,6 +70,7 @@ is pushed back out along the mean normal and loses its velocity into the wall.
 import numpy as np
 import taichi as ti
 
+from .errors import TmpsError
 from .gravel import CLASSES as GRAVEL_CLASSES
 from .mps.operators import nearest_face
 from .state import Kind
@@ -133,7 +134,7 @@ class Bodies:
             self._alloc_members(self.widest)
         bad = index_members(p.n, self.used, p.info, self.info, self.first, self.members, self.width)
         if bad:
-            raise ValueError(f"{bad} solid particles have ids outside their body's consecutive range "
+            raise TmpsError(f"{bad} solid particles have ids outside their body's consecutive range "
                              "(a body's particles must have consecutive ids, as Simulation.add_bodies gives them)")
 
     def _alloc_members(self, width: int) -> None:
