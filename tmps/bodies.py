@@ -140,8 +140,9 @@ class Bodies:
     def _alloc_members(self, width: int) -> None:
         """The member table, ``width`` slots a body: sized for the largest gravel class from the start,
         since a new table is a new field and the body kernels compile again for it (a table grown
-        when the first class-32 gravel arrived cost the channel's paper run 1.3 s of compilation
-        inside its timed steps); only a larger body (a meshed gravel) grows it."""
+        when a larger gravel first arrived put that compilation inside the timed steps of the
+        channel's paper projection: gravel stage 130-160 ms a step, 3 ms without); only a body
+        larger than every class (a meshed gravel) grows it."""
         if self._table_tree is not None:
             self._table_tree.destroy()
         self.width = int(width)
