@@ -84,13 +84,15 @@ def test_free_flight_keeps_momentum_and_shape():
 
 def test_a_body_whose_ids_are_not_consecutive_is_refused():
     # each step lists a body's particles by id - (its smallest id) in a table of the body's size;
-    # an id past that range would land in another body's row, so the step stops with a message
+    # an id past that range would land in another body's row, so the first step after bodies are
+    # added (or loaded) checks the ids and stops with a message
     d = 0.01
     cfg = make_cfg(physics={"gravity": [0, 0, 0]}, numerics={"spacing": d})
     spec = BodySpec(offsets=gravel.class_offsets(8, d), centre=(0.0, 0.0, 0.0))
     lay = Layout(x=np.zeros((0, 3)), kind=np.zeros(0), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=[spec])
     with Simulation(cfg, lay) as sim:
         sim.advance()  # consecutive ids (as add_bodies gives them): fine
+    with Simulation(cfg, lay) as sim:
         ids = sim.particles.info.id.to_numpy()
         ids[sim.particles.n - 1] += 100
         sim.particles.info.id.from_numpy(ids)

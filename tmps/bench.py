@@ -386,12 +386,26 @@ def bench_speed(args) -> None:
     append(args.file, "Speed: per-stage time and CG bandwidth", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
+def _timed_from_zero(solve) -> tuple[int, float]:
+    """(iterations, seconds) of ``solve()`` (a CG that starts from p = 0), synchronised both ends."""
+    import taichi as ti
+
+    ti.sync()
+    t0 = time.perf_counter()
+    it, _ = solve()
+    ti.sync()
+    return it, time.perf_counter() - t0
+
+
+def _peak_relative(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a - b| relative to max |b|."""
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
 def _naive_side_by_side(sim, max_iter: int, tol: float = 1e-6, repeats: int = 3) -> dict:
     """tmps's fused Jacobi-PCG and the naive one (:mod:`tmps.naive`) on ``sim``'s last assembled
     system, from p = 0, alternating, best of ``repeats`` each: iterations, seconds, and the largest
     difference of the two solutions relative to the peak."""
-    import taichi as ti
-
     from .naive import NaiveCG
 
     solver, p = sim.solver, sim.particles
@@ -400,18 +414,13 @@ def _naive_side_by_side(sim, max_iter: int, tol: float = 1e-6, repeats: int = 3)
     try:
         for _ in range(repeats):
             p.dyn.p.fill(0.0)  # no warm start for either
-            ti.sync()
-            t0 = time.perf_counter()
-            best["ours_it"], _ = solver.solve(p, tol, max_iter, False)
-            ti.sync()
-            best["ours_s"] = min(best["ours_s"], time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            best["naive_it"], _ = naive.solve(tol, max_iter)
-            ti.sync()
-            best["naive_s"] = min(best["naive_s"], time.perf_counter() - t0)
+            best["ours_it"], t = _timed_from_zero(lambda: solver.solve(p, tol, max_iter, False))
+            best["ours_s"] = min(best["ours_s"], t)
+            best["naive_it"], t = _timed_from_zero(lambda: naive.solve(tol, max_iter))
+            best["naive_s"] = min(best["naive_s"], t)
         x_ours = solver.x.to_numpy()[: solver.rows].astype(np.float64)
         x_naive = naive.x.to_numpy()[: solver.rows].astype(np.float64)
-        best["diff"] = float(np.abs(x_ours - x_naive).max() / max(np.abs(x_ours).max(), 1e-300))
+        best["diff"] = _peak_relative(x_naive, x_ours)
     finally:
         naive.destroy()
     return best
@@ -422,8 +431,6 @@ def bench_order(args) -> None:
     on any thread count) against atomic sums (the order the threads happen to take), on one
     assembled system, alternating, from p = 0 to 1e-6."""
     import statistics
-
-    import taichi as ti
 
     from . import backend, scene
     from .simulation import Simulation
@@ -451,17 +458,15 @@ def bench_order(args) -> None:
                     for fixed in (True, False):
                         solver.fixed = fixed
                         p.dyn.p.fill(0.0)
-                        ti.sync()
-                        t0 = time.perf_counter()
-                        its[fixed], _ = solver.solve(p, 1e-6, cfg.numerics.cg_max_iter, False)
-                        ti.sync()
-                        times[fixed].append(time.perf_counter() - t0)
+                        its[fixed], t = _timed_from_zero(lambda: solver.solve(p, 1e-6, cfg.numerics.cg_max_iter,
+                                                                              False))
+                        times[fixed].append(t)
                         xs[fixed] = solver.x.to_numpy()[: solver.rows].astype(np.float64)
             finally:
                 solver.fixed = True
             rows, nnz = solver.rows, solver.nnz
         ms = {k: (1e3 * min(v) / its[k], 1e3 * statistics.median(v) / its[k]) for k, v in times.items()}
-        diff = float(np.abs(xs[True] - xs[False]).max() / max(np.abs(xs[False]).max(), 1e-300))
+        diff = _peak_relative(xs[True], xs[False])
         lines.append(f"| {label} | {rows} | {nnz} | {its[True]} / {its[False]} | {ms[True][0]:.2f}, {ms[True][1]:.2f} | "
                      f"{ms[False][0]:.2f}, {ms[False][1]:.2f} | {ms[True][0] / ms[False][0]:.2f} | {diff:.1e} |")
     append(args.file, "CG: fixed-order against atomic dot products", " ".join(["tmps", *sys.argv[1:]]), lines,

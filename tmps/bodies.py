@@ -124,18 +124,30 @@ class Bodies:
         self.widest = 0        # particles of the largest body
         self.width = 0         # the member table's width (at least ``widest``)
         self._table_tree = None
+        self._first_stale = True  # bodies added or loaded since ``first`` was found
         self._alloc_members(max(GRAVEL_CLASSES))
+
+    def added(self, counts) -> None:
+        """Bodies of ``counts`` particles were created (or loaded): the member table may need to
+        widen, and each body's first particle id is found again at the next :meth:`index`."""
+        self.widest = max([self.widest, *(int(c) for c in counts)])
+        self._first_stale = True
 
     def index(self, p) -> None:
         """Fill the member table: ``members[b * width + m]`` is the particle index of body b's m-th
         particle in stable-id order, so each body sums over its particles in one fixed order
-        (momentum, wall contact, wall guard): the same bits on any thread count."""
+        (momentum, wall contact, wall guard): the same bits on any thread count. The ids do not
+        change, so each body's first id (and the check that its ids are consecutive) is found
+        only after bodies were added or loaded; the particle indices change with every sort."""
         if self.width < self.widest:
             self._alloc_members(self.widest)
-        bad = index_members(p.n, self.used, p.info, self.info, self.first, self.members, self.width)
-        if bad:
-            raise TmpsError(f"{bad} solid particles have ids outside their body's consecutive range "
-                             "(a body's particles must have consecutive ids, as Simulation.add_bodies gives them)")
+        if self._first_stale:
+            bad = first_ids(p.n, self.used, p.info, self.info, self.first)
+            if bad:
+                raise TmpsError(f"{bad} solid particles have ids outside their body's consecutive range (a "
+                                "body's particles must have consecutive ids, as Simulation.add_bodies gives them)")
+            self._first_stale = False
+        index_members(p.n, p.info, self.first, self.members, self.width)
 
     def _alloc_members(self, width: int) -> None:
         """The member table, ``width`` slots a body: sized for the largest gravel class from the start,
@@ -178,7 +190,7 @@ class Bodies:
                 full[used:] = 0 if name != "hit" else -1
                 f.from_numpy(full)
         self.used, self.next_id = int(used), int(next_id)
-        self.widest = max(self.widest, int(np.max(arrays["info_count"], initial=0)))
+        self.added(arrays["info_count"])
 
     def table(self) -> dict[str, np.ndarray]:
         """The live bodies: id, class, centre, velocity, angular velocity, quaternion, impacts."""
@@ -313,11 +325,9 @@ def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(),
 
 
 @ti.kernel
-def index_members(n: ti.i32, nbodies: ti.i32, info: ti.template(), binfo: ti.template(), first: ti.template(),
-                  table: ti.template(), width: ti.i32) -> ti.i32:
-    """``table[b * width + m]`` = the particle of body b with the m-th smallest id (a body's
-    particles have consecutive ids: they are created together); returns the particles whose id
-    is out of their body's range (0 unless that rule was broken)."""
+def first_ids(n: ti.i32, nbodies: ti.i32, info: ti.template(), binfo: ti.template(), first: ti.template()) -> ti.i32:
+    """``first[b]``: the smallest particle id of body b; returns the solid particles whose id is not
+    within ``first + count`` of their body (0 unless a body's ids are not consecutive)."""
     for b in range(nbodies):
         first[b] = 2147483647
     for i in range(n):
@@ -327,12 +337,19 @@ def index_members(n: ti.i32, nbodies: ti.i32, info: ti.template(), binfo: ti.tem
     for i in range(n):
         if info[i].kind == SOLID:
             b = info[i].body
-            m = info[i].id - first[b]
-            if m < binfo[b].count:
-                table[b * width + m] = i
-            else:
+            if info[i].id - first[b] >= binfo[b].count:
                 bad += 1
     return bad
+
+
+@ti.kernel
+def index_members(n: ti.i32, info: ti.template(), first: ti.template(), table: ti.template(), width: ti.i32):
+    """``table[b * width + m]`` = the particle of body b with id ``first[b] + m`` (a body's particles
+    have consecutive ids: they are created together; :func:`first_ids` checked it)."""
+    for i in range(n):
+        if info[i].kind == SOLID:
+            b = info[i].body
+            table[b * width + info[i].id - first[b]] = i
 
 
 @ti.kernel

@@ -208,7 +208,7 @@ class Simulation:
                               b.state, b.info, b.log)
         b.used += m
         b.next_id += m
-        b.widest = max([b.widest] + [len(s.offsets) for s in specs])
+        b.added([len(s.offsets) for s in specs])
         x = np.concatenate([s.positions() for s in specs])
         counts = [len(s.offsets) for s in specs]
         body = np.repeat(slots, counts)

@@ -75,7 +75,7 @@ class Particles:
         self.acc = ti.Vector.field(3, float)  # explicit acceleration / pressure gradient scratch
         self.dv = ti.Vector.field(3, float)   # velocity change of the collision stage
         self.cell = ti.field(ti.i32)       # cell of the particle at the last sort
-        self.rank = ti.field(ti.i32)       # rank inside its cell at the last sort
+        self.rank = ti.field(ti.i32)       # sort scratch: the slot it took in its cell's block (atomic order)
         place_soa(fb, self.capacity, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
         place_soa(fb, self.capacity, self.nd, self.surface, self.acc, self.dv, self.cell, self.rank)
         self.keep = ti.field(ti.i32)       # compaction: 1 keeps the particle

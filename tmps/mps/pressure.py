@@ -62,7 +62,7 @@ READBACK_EVERY = 8
 #: ceil(rows / DOT_BLOCKS) consecutive rows, a grouping fixed by the row count alone, so a solve
 #: adds the same numbers in the same order on any number of threads. Many blocks, because Taichi's
 #: CPU range-for hands out at least 512 iterations a task (fewer run on one thread); the serial
-#: sum of the partials then costs about 10 us a reduction.
+#: sum of the partials then costs 8-11 us a reduction (Taichi's kernel profiler, 161k rows).
 DOT_BLOCKS = 8192
 
 
