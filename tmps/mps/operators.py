@@ -228,9 +228,13 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
 
     Both are exact for a linear field on the full lattice; pmin adds a
     repulsion between close particles that suppresses tensile clumping.
-    p^_i is found in a first pass over the particle's own row, then used in
-    the second: one loop over the particles, no p^ array (the same time as
-    two loops, 41 against 43 ms on the peer tank, kernel profiler).
+    One pass over the row: with q_j = r_ij / r^2 w_ij,
+
+        sum_j (p_j - p^_i) q_j = sum_j (p_j - p_i) q_j + (p_i - p^_i) sum_j q_j,
+
+    so p^_i, sum_j (p_j - p_i) q_j and sum_j q_j are gathered together. Both
+    parts are sums of local pressure differences (no large hydrostatic
+    values that cancel), so the split rounds like the two-pass form.
     """
     re2 = re_n * re_n
     for k_ in range(n):
@@ -238,20 +242,25 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
         gvec = ti.Vector([0.0, 0.0, 0.0])
         if moving(info[i].kind):
             xi = dyn[i].x
-            pref = dyn[i].p
-            if ti.static(form == 1):
-                for k in range(nb_start[i], nb_end[i]):
-                    j = nb_j[k]
-                    if in_solve(info[j].kind) and (dyn[j].x - xi).norm_sqr() < re2:
-                        pref = ti.min(pref, dyn[j].p)
+            pi = dyn[i].p
+            pref = pi
+            qsum = ti.Vector([0.0, 0.0, 0.0])
             for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
                 if in_solve(info[j].kind):
                     rij = dyn[j].x - xi
                     r2 = rij.norm_sqr()
-                    w = weight_sq(r2, re_n)
-                    if w > 0.0:
-                        gvec += (dyn[j].p - pref) / r2 * w * rij
+                    if r2 < re2:
+                        pj = dyn[j].p
+                        if ti.static(form == 1):
+                            pref = ti.min(pref, pj)
+                        w = weight_sq(r2, re_n)
+                        if w > 0.0:
+                            q = w / r2 * rij
+                            gvec += (pj - pi) * q
+                            qsum += q
+            if ti.static(form == 1):
+                gvec += (pi - pref) * qsum
             gvec *= 3.0 / n0
         grad[i] = gvec
 
