@@ -33,6 +33,7 @@ and date.
 
 
 import datetime as _dt
+import math
 import os
 import platform
 import sys
@@ -553,20 +554,24 @@ TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {
                       ("a/d 12, courant 0.4", {"courant": 0.4, "neighbor_skin": 0.8, "dt_max": 5e-3}),
                       ("a/d 12, re_lap 2.1", {"re_laplacian": 2.1}),
                       ("a/d 12, f32", {"precision": "f32"})]
-#: (label, overrides by section) of the peer tank in ``tmps bench tradeoff``: the defaults, then
-#: each setting that buys speed alone, then together ("fast")
+#: (label, overrides by section) of the peer tank in ``tmps bench tradeoff``: at the peer case's own
+#: spacing (10 mm, 54,000 water particles) the defaults, each setting that buys speed, and two
+#: faster sets; then coarser spacings, so that the plot also compares at equal error
+_QUICKER = {"courant": 0.4, "neighbor_skin": 0.8, "cg_tol": 1e-3}  # the accuracy-keeping speed-ups
 _FAST = {"numerics": {"courant": 0.4, "neighbor_skin": 0.8, "cg_tol": 1e-4, "re_laplacian": 2.1,
                       "relaxation": 0.2}, "fluid": {"viscosity": 0.0}}
-TRADEOFF_PEER = [("peer (defaults)", {}),
-                 ("peer, cg_tol 1e-4", {"numerics": {"cg_tol": 1e-4}}),
-                 ("peer, cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}}),
-                 ("peer, cg_tol 1e-2", {"numerics": {"cg_tol": 1e-2}}),
-                 ("peer, f32", {"numerics": {"precision": "f32"}}),
-                 ("peer, inviscid (nu = 0)", {"fluid": {"viscosity": 0.0}}),
-                 ("peer, courant 0.4, skin 0.8", {"numerics": {"courant": 0.4, "neighbor_skin": 0.8}}),
-                 ("peer, courant 0.4, skin 0.8, cg_tol 1e-4",
-                  {"numerics": {"courant": 0.4, "neighbor_skin": 0.8, "cg_tol": 1e-4}}),
-                 ("peer fast: courant 0.4, cg_tol 1e-4, re_lap 2.1, gamma 0.2, nu = 0", _FAST)]
+TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
+                 ("d 10 mm, cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}}),
+                 ("d 10 mm, f32", {"numerics": {"precision": "f32"}}),
+                 ("d 10 mm, courant 0.4, skin 0.8, cg_tol 1e-3", {"numerics": _QUICKER}),
+                 ("d 10 mm, fast: courant 0.4, cg_tol 1e-4, re_lap 2.1, gamma 0.2, nu = 0", _FAST),
+                 ("d 15 mm (defaults)", {"numerics": {"spacing": 0.015}}),
+                 ("d 15 mm, courant 0.4, skin 0.8, cg_tol 1e-3", {"numerics": {"spacing": 0.015, **_QUICKER}}),
+                 ("d 20 mm (defaults)", {"numerics": {"spacing": 0.02}}),
+                 ("d 20 mm, courant 0.4, skin 0.8, cg_tol 1e-3", {"numerics": {"spacing": 0.02, **_QUICKER}}),
+                 ("d 25 mm (defaults)", {"numerics": {"spacing": 0.025}})]
+#: the peer case's spacing and water particles (the speed issue's): rows at other spacings are drawn apart
+PEER_SPACING, PEER_WATER = 0.01, 54000
 
 
 def _tradeoff_row(sc, preset, label, over, arch="cpu"):
@@ -585,7 +590,8 @@ def _tradeoff_row(sc, preset, label, over, arch="cpu"):
             print(f"tradeoff: {preset}, {label}: failed", file=sys.stderr, flush=True)
             return dict(label=label, failed=str(err).splitlines()[0][:90])
     s = info["summary"]
-    row = dict(label=label, particles=info["particles"]["total"], steps=info["steps"], wall=info["wall_s"],
+    row = dict(label=label, particles=info["particles"]["total"], water=info["particles"]["fluid"],
+               spacing=info["config"]["numerics"]["spacing"], steps=info["steps"], wall=info["wall_s"],
                pps=info["particle_steps_per_s"], sim_per_hour=info["t"] / info["wall_s"] * 3600,
                cg=info["cg_iterations_mean"], err=s["front_rms_error_martin_moyce"], t=info["t"])
     print(f"tradeoff: {preset}, {label}: {row['steps']} steps in {row['wall']:.0f} s, front error "
@@ -593,11 +599,13 @@ def _tradeoff_row(sc, preset, label, over, arch="cpu"):
     return row
 
 
-def _numbered(ax, rows, y_of, prefix: str = "") -> None:
-    """Each row a numbered point; the numbers are keyed in the legend under the axes."""
+def _numbered(ax, rows, y_of, prefix: str = "", style=lambda r: ("o", "C0")) -> None:
+    """Each row a numbered point (``style(row)``: marker, colour); the numbers are keyed in the
+    legend under the axes."""
     for k, r in enumerate(x for x in rows if "err" in x):
         x, y = 100 * r["err"], y_of(r)
-        ax.plot(x, y, "o", color="C0", label=f"{k + 1}: {prefix}{r['label']}")
+        marker, colour = style(r)
+        ax.plot(x, y, marker, color=colour, label=f"{k + 1}: {prefix}{r['label']}")
         ax.annotate(str(k + 1), (x, y), fontsize=8, xytext=(4, 3), textcoords="offset points")
 
 
@@ -610,7 +618,8 @@ def plot_tradeoff(rows_db, rows_peer, path) -> None:
     _numbered(ax1, rows_db, lambda r: r["wall"])
     ax1.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time (s)", yscale="log",
             title="dam break (a = 5.7 cm, quasi-2D, to T = 3.5):\nresolution and solver settings")
-    _numbered(ax2, rows_peer, lambda r: 0.4 / r["sim_per_hour"] * 3600, "tmps, ")
+    _numbered(ax2, rows_peer, lambda r: 0.4 / r["sim_per_hour"] * 3600, "tmps, ",
+              lambda r: ("o", "C0") if math.isclose(r["spacing"], PEER_SPACING) else ("^", "C9"))
     for k, (name, rate, err) in enumerate(PEERS):
         wall = 0.4 / rate * 3600
         if err is None:  # no error given: a line at its wall time
@@ -619,12 +628,41 @@ def plot_tradeoff(rows_db, rows_peer, path) -> None:
             ax2.errorbar(100 * sum(err) / 2, wall, xerr=100 * (err[1] - err[0]) / 2, fmt="s", color=f"C{k + 1}",
                          label=f"{name}: {rate} sim s/h, front {100 * err[0]:.0f}-{100 * err[1]:.0f} % ahead")
     ax2.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time for 0.4 s simulated (s)",
-            yscale="log", title="peer tank (54,000 water particles, 0.4 s),\n2 CPU threads")
+            yscale="log", title="peer tank (0.4 s), 2 CPU threads: circles at the peer\ncase's d = 10 mm "
+            "(54,000 water particles), triangles coarser")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3, which="both")
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=7, frameon=False)
     fig.tight_layout()
     save_figure(fig, path)
+
+
+def _peer_verdict(peer: list) -> list[str]:
+    """Where tmps stands against the leading peer (SPlisHSPlasH's DFSPH): at the peer case's own
+    spacing, and at an error no larger than the peer's upper bound at any spacing."""
+    name, rate, (_, err_hi) = PEERS[0]
+    ok = [r for r in peer if "err" in r]
+    own = [r for r in ok if math.isclose(r["spacing"], PEER_SPACING)]
+    within = [r for r in ok if r["err"] <= err_hi]
+    out = []
+    if not ok:  # --quick runs no peer row
+        return out
+    if own:
+        r = max(own, key=lambda r: r["sim_per_hour"])
+        e = min(own, key=lambda r: r["err"])
+        out.append(f"At the peer case's spacing (d = {1e3 * PEER_SPACING:g} mm): the fastest tmps row {r['label']} runs "
+                   f"{r['sim_per_hour']:.3g} simulated s per wall hour at {100 * r['err']:.1f} %, the most accurate "
+                   f"{e['label']} {e['sim_per_hour']:.3g} at {100 * e['err']:.1f} %, against {name}'s {rate} at "
+                   f"{100 * err_hi:.0f} % or less.")
+    if within:
+        r = max(within, key=lambda r: r["sim_per_hour"])
+        out.append(f"At a front error of {100 * err_hi:.0f} % or less at any spacing: the fastest tmps row {r['label']} "
+                   f"({r['water']} water particles) runs {r['sim_per_hour']:.3g} simulated s per wall hour at "
+                   f"{100 * r['err']:.1f} %, {r['sim_per_hour'] / rate:.2f}x {name}'s rate, with "
+                   f"{r['water'] / PEER_WATER:.2g} of its {PEER_WATER} water particles.")
+    else:
+        out.append(f"No tmps row reaches a front error of {100 * err_hi:.0f} % or less.")
+    return out
 
 
 def bench_tradeoff(args) -> None:
@@ -641,10 +679,11 @@ def bench_tradeoff(args) -> None:
     out = Path(args.plot)
     write_json(out.with_suffix(".json"), {"dam_break": db, "peer": peer, "peers": PEERS})
     plot_tradeoff(db, peer, out)
-    head = ("| case | setting | particles | steps | wall s | particle-steps/s | sim s per wall h | mean CG it | "
+    head = ("| case | setting | particles (water) | steps | wall s | particle-steps/s | sim s per wall h | mean CG it | "
             "front RMS err vs M&M |")
     lines = [f"Error on x, wall time on y: `{out}` (its numbers in `{out.with_suffix('.json')}`). Dam break: "
-             "the `ci` physics (a = 5.7 cm, quasi-2D) to T = 3.5; peer tank: `dam_break --preset peer`, 0.4 s. "
+             "the `ci` physics (a = 5.7 cm, quasi-2D) to T = 3.5; peer tank: `dam_break --preset peer`, 0.4 s, at the "
+             "peer case's spacing d = 10 mm and, for a comparison at equal error, coarser ones. "
              "f64 unless the setting says f32 (that one in a process of its own); wall time includes kernel "
              "compilation.", "", head, "|---|---|---|---|---|---|---|---|---|"]
     for case, rows in (("dam break", db), ("peer tank", peer)):
@@ -652,13 +691,14 @@ def bench_tradeoff(args) -> None:
             if "failed" in r:
                 lines.append(f"| {case} | {r['label']} | failed: {r['failed'].replace('|', '/')} |||||||")
                 continue
-            lines.append(f"| {case} | {r['label']} | {r['particles']} | {r['steps']} | {r['wall']:.1f} | "
+            lines.append(f"| {case} | {r['label']} | {r['particles']} ({r['water']}) | {r['steps']} | {r['wall']:.1f} | "
                          f"{r['pps']:.3g} | {r['sim_per_hour']:.3g} | {r['cg']:.1f} | {100 * r['err']:.1f} % |")
     lines += ["", "The peers on the peer tank (the speed issue's table, same kind of machine, 2 threads):", "",
               "| solver | sim s per wall h | front error |", "|---|---|---|"]
     for name, rate, err in PEERS:
         e = "not given" if err is None else f"{100 * err[0]:.0f}-{100 * err[1]:.0f} % ahead"
         lines.append(f"| {name} | {rate} | {e} |")
+    lines += ["", *_peer_verdict(peer)]
     append(args.file, "Speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
