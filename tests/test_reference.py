@@ -84,3 +84,40 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     np.testing.assert_allclose(b["x"], x0 + dt * (v + dt * g), rtol=0, atol=1e-12)
     for obj in (nl, grid, p):
         obj.destroy()
+
+
+@pytest.mark.parametrize("form", sorted(ops.GRADIENT_FORMS))
+def test_pressure_gradient_matches_brute_force_off_lattice(form):
+    # off the lattice (jittered by up to 0.2 d) the sum of r_ij / r^2 w_ij over a row is not
+    # zero, so the one-pass pmin form, sum (p_j - p_i) q + (p_i - p^_i) sum q, is tested
+    # against the textbook sum (p_j - p^_i) q written out pair by pair; the pressure field
+    # is curved, so p^_i is not simply the lowest lattice neighbour. f64, the same terms
+    # added in another order: 1e-9 of the largest component is round-off, not a formula slip
+    re, d, m = 2.1, 0.01, 9
+    rng = np.random.default_rng(7)
+    x = lattice_block(m, d) + rng.uniform(-0.2 * d, 0.2 * d, (m**3, 3))
+    pres = 1000.0 * (x @ np.array([3.0, -2.0, 0.5])) + 200.0 * np.sin(x[:, 0] / (3 * d)) + 5000.0
+    p = particles_from(x, p=pres)
+    spec = GridSpec(x.min(0) - 3 * d, x.max(0) + 3 * d, re * d * 1.01)
+    grid = DenseGrid(spec, len(x))
+    grid.bin(p)  # sorts the particles: compare by id
+    nl = NeighborList(len(x), 100 * len(x))
+    nl.build(grid, p, re * d * 1.01)
+    n0, _ = lattice_reference(re)
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0,
+                          ops.GRADIENT_FORMS[form], p.acc)
+    got = np.empty((len(x), 3))
+    got[p.to_numpy(("id",))["id"]] = p.acc.to_numpy()[: p.n]
+    r = x[None, :, :] - x[:, None, :]  # r[i, j] = x_j - x_i
+    r2 = np.einsum("ijk,ijk->ij", r, r)
+    near = (r2 > 0) & (r2 < (re * d) ** 2)
+    w = np.where(near, re * d / np.sqrt(np.where(near, r2, 1.0)) - 1.0, 0.0)
+    if form == "pmin":
+        pref = np.minimum(pres, np.where(near, pres[None, :], np.inf).min(1))
+    else:
+        pref = pres
+    q = r * (w / np.where(near, r2, 1.0))[:, :, None]
+    want = 3.0 / n0 * np.einsum("ij,ijk->ik", pres[None, :] - pref[:, None], q)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
+    for obj in (nl, grid, p):
+        obj.destroy()

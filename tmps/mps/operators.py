@@ -258,7 +258,8 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                         if w > 0.0:
                             q = w / r2 * rij
                             gvec += (pj - pi) * q
-                            qsum += q
+                            if ti.static(form == 1):
+                                qsum += q
             if ti.static(form == 1):
                 gvec += (pi - pref) * qsum
             gvec *= 3.0 / n0
