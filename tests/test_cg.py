@@ -45,11 +45,16 @@ def _known_system(n: int = 400):
 # fixed: the CPU's dot products in fixed-order block sums; False: the atomic sums CUDA runs, here
 # on the CPU so the CI runs that path too. 20000 rows: more than DOT_BLOCKS (8192), so a block
 # holds 3 rows and the last one 2 (20000 = 6666 x 3 + 2); 400: a block a row
+# narrow: the columns as int16 offsets from the diagonal (what an assembled matrix uses when they
+# fit), else the int32 columns
+@pytest.mark.parametrize("narrow", [True, False], ids=["int16_offsets", "int32_columns"])
 @pytest.mark.parametrize("fixed", [True, False], ids=["fixed_order", "atomic"])
 @pytest.mark.parametrize("n", [400, 20000])
-def test_jacobi_pcg_solves_known_spd_system(n, fixed):
+def test_jacobi_pcg_solves_known_spd_system(n, fixed, narrow):
     x_true, p, solver = _known_system(n)
     solver.fixed = fixed
+    if narrow:
+        assert solver.pack_offsets()  # a tridiagonal matrix: every offset is 1
     it, res = solver.solve(p, 1e-10, 10 * n, clamp_negative=False)
     x = p.dyn.p.to_numpy()
     dtype_eps = np.finfo(x.dtype).eps
@@ -86,5 +91,21 @@ def test_naive_baseline_solves_the_same_system():
     assert np.linalg.norm(x - x_true) / np.linalg.norm(x_true) < 10 * max(res, 1e3 * dtype_eps)  # cond(A) < 10
     assert abs(it_naive - it) <= 1
     naive.destroy()
+    p.destroy()
+    solver.destroy()
+
+
+def test_a_column_beyond_int16_keeps_the_int32_columns():
+    # one entry 39,999 columns off the diagonal (its value 0, so the system is the same): the
+    # offsets do not fit int16, so the CG must read the int32 columns, and still solve
+    n = 40000
+    x_true, p, solver = _known_system(n)
+    solver.mcol[0] = n - 1  # row 0's first entry: value 0 (no left neighbour)
+    assert solver.mval[0] == 0.0
+    assert not solver.pack_offsets()
+    it, res = solver.solve(p, 1e-5, 10 * n, clamp_negative=False)
+    x = p.dyn.p.to_numpy()
+    assert res < 1e-5
+    assert np.linalg.norm(x - x_true) / np.linalg.norm(x_true) < 10 * 1e-5  # cond(A) < 10
     p.destroy()
     solver.destroy()

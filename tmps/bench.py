@@ -292,12 +292,13 @@ def triad_bandwidth(n: int = 1 << 24, repeats: int = 10) -> float:
     return 3 * 8 * n / dt / 1e9
 
 
-def cg_bytes_per_iteration(rows: int, nnz: int, fp: int = 8, fp_matrix: int = 8) -> int:
+def cg_bytes_per_iteration(rows: int, nnz: int, fp: int = 8, fp_matrix: int = 8, fp_col: int = 4) -> int:
     """Compulsory memory traffic of one fused Jacobi-PCG iteration over ``rows`` unknowns: every
     array read or written once per pass (the gathered q[col] counted once, as if its reuse were
-    all in cache). Matvec: col and val per entry, row start, diag and q read, Aq written; update:
-    x, q, Aq, r, diag read, x, r, z written; direction: z, q read, q written."""
-    return nnz * (4 + fp_matrix) + rows * (4 + fp * (3 + 8 + 3))
+    all in cache). Matvec: col (``fp_col``: 4, or 2 as int16 offsets) and val per entry, row
+    start, diag and q read, Aq written; update: x, q, Aq, r, diag read, x, r, z written;
+    direction: z, q read, q written."""
+    return nnz * (fp_col + fp_matrix) + rows * (4 + fp * (3 + 8 + 3))
 
 
 #: a, the column width of the dam break's ``ci`` physics (m)
@@ -332,7 +333,8 @@ def bench_speed(args) -> None:
              f"Per-stage wall time per step (ms, mean over {steps} steps after {warm} warm-up steps; the tank "
              f"starts at rest, so these are the first hundredths of a second of the collapse), {args.precision}. CG GB/s: "
              "compulsory bytes of one fused iteration (`cg_bytes_per_iteration`: each array once, the gathered "
-             "vector once; float32 matrix entries, the default) x iterations / CG time. CG tolerance 1e-6 "
+             "vector once; float32 matrix entries, the default, and int16 column offsets where they fit) x "
+             "iterations / CG time. CG tolerance 1e-6 "
              "(relative residual).", "",
              "| case | particles (water) | rows with neighbours | PPE unknowns | PPE nnz | neighbours | explicit | assemble | cg "
              "| correct | guards | step | CG it | ms per CG it | CG GB/s | share of triad |",
@@ -349,11 +351,12 @@ def bench_speed(args) -> None:
                 its += sim.advance(timers)["cg_iterations"]
             n, nnz, unknowns = sim.particles.n, sim.solver.nnz, sim.solver.rows
             fp_matrix = 4 if cfg.numerics.matrix_precision == "f32" else fp
+            fp_col = 2 if sim.solver.narrow else 4  # the last step's column storage (int16 offsets or int32)
             rows = int((sim.neighbors.count.to_numpy()[:n] > 0).sum())
             water = sim.fluid_count
             side = _naive_side_by_side(sim, cfg.numerics.cg_max_iter) if label == SPEED_CASES[3][0] else None
         ms = {k: 1e3 * v / steps for k, v in timers.items()}
-        gbs = cg_bytes_per_iteration(unknowns, nnz, fp, fp_matrix) * its / timers["cg"] / 1e9
+        gbs = cg_bytes_per_iteration(unknowns, nnz, fp, fp_matrix, fp_col) * its / timers["cg"] / 1e9
         total = sum(ms.values())
         lines.append(f"| {label} | {n} ({water}) | {rows} | {unknowns} | {nnz} | {ms['neighbours']:.1f} | {ms['explicit']:.1f} | "
                      f"{ms['assemble']:.1f} | {ms['cg']:.1f} | {ms['correct']:.1f} | {ms['guards']:.1f} | "

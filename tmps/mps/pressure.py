@@ -34,7 +34,10 @@ the solve is then that of a matrix A' within 6e-8 (relative, per entry) of A,
 whose solution differs from A's by at most cond(A) 6e-8, well inside the
 cond(A) 1e-6 that the residual tolerance already allows. An entry then costs
 8 bytes a CG iteration instead of 12; at about 110 entries a row (the
-3.1 d Laplacian) the entries are over 90 % of an iteration's bytes.
+3.1 d Laplacian) the entries are over 90 % of an iteration's bytes. With the
+particles sorted by cell a row's columns lie within a few slabs of cells of
+its own, so the CG reads them as int16 offsets from the diagonal when they
+all fit (:meth:`PressureSolver.pack_offsets`): 6 bytes an entry.
 """
 
 
@@ -57,6 +60,9 @@ MATRIX_PRECISIONS = ("f32", "full")
 
 #: CG iterations queued between host read-backs of the residual
 READBACK_EVERY = 8
+
+#: the largest column offset from the diagonal that int16 holds
+OFFSET_MAX = 2**15 - 1
 
 #: partial sums of each CG dot product on the CPU: rows are grouped into this many blocks of
 #: ceil(rows / DOT_BLOCKS) consecutive rows, a grouping fixed by the row count alone, so a solve
@@ -139,12 +145,31 @@ def _compact(rows: ti.i32, start_in: ti.template(), count: ti.template(), col_in
             val[start[k] + m] = ti.cast(val_in[start_in[k] + m], vt)
 
 
+@ti.kernel
+def _offsets(rows: ti.i32, mstart: ti.template(), mcol: ti.template(), moff: ti.template()) -> ti.i32:
+    """moff[e] = mcol[e] - k, row k's columns as int16 offsets from the diagonal; returns the
+    largest |offset| (an offset past the int16 range wraps, and then ``moff`` is not used)."""
+    worst = 0
+    for k in range(rows):
+        for e in range(mstart[k], mstart[k + 1]):
+            o = mcol[e] - k
+            ti.atomic_max(worst, ti.abs(o))
+            moff[e] = ti.cast(o, ti.i16)
+    return worst
+
+
 @ti.func
-def _row_times(k, diag, mstart, mcol, mval, v):
-    """(A v)_k: the diagonal and the row's stored entries."""
+def _row_times(k, diag, mstart, mcol, mval, v, narrow: ti.template()):
+    """(A v)_k: the diagonal and the row's stored entries; with ``narrow``, ``mcol`` holds
+    int16 offsets from k (see :func:`_offsets`), else the columns."""
     s = diag[k] * v[k]
     for e in range(mstart[k], mstart[k + 1]):
-        s += ti.cast(mval[e], float) * v[mcol[e]]
+        c = 0
+        if ti.static(narrow):
+            c = k + ti.cast(mcol[e], ti.i32)
+        else:
+            c = mcol[e]
+        s += ti.cast(mval[e], float) * v[c]
     return s
 
 
@@ -160,8 +185,8 @@ def _parts_total(nb, part, m: ti.template()):
 
 
 @ti.func
-def _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q):
-    rk = rhs[k] - _row_times(k, diag, mstart, mcol, mval, x)
+def _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q, narrow: ti.template()):
+    rk = rhs[k] - _row_times(k, diag, mstart, mcol, mval, x, narrow)
     zk = rk / diag[k]
     r[k] = rk
     z[k] = zk
@@ -170,7 +195,7 @@ def _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q):
 
 
 @ti.kernel
-def _cg_init(fixed: ti.template(), per: ti.i32, rows: ti.i32, n: ti.i32, dyn: ti.template(), members: ti.template(),
+def _cg_init(fixed: ti.template(), narrow: ti.template(), per: ti.i32, rows: ti.i32, n: ti.i32, dyn: ti.template(), members: ti.template(),
              diag: ti.template(), rhs: ti.template(), mstart: ti.template(), mcol: ti.template(),
              mval: ti.template(), x: ti.template(), r: ti.template(), z: ti.template(), q: ti.template(),
              part: ti.template()) -> f64x3:
@@ -187,12 +212,12 @@ def _cg_init(fixed: ti.template(), per: ti.i32, rows: ti.i32, n: ti.i32, dyn: ti
         for bk in range((rows + per - 1) // per):
             acc = f64x3(0.0, 0.0, 0.0)
             for k in range(bk * per, ti.min(rows, (bk + 1) * per)):
-                acc += _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q)
+                acc += _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q, narrow)
             part[bk] = acc
         out = _parts_total((rows + per - 1) // per, part, 3)
     else:
         for k in range(rows):
-            out += _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q)
+            out += _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q, narrow)
     return out
 
 
@@ -208,7 +233,7 @@ def _update_row(k, alpha, diag, x, q, aq, r, z):
 
 
 @ti.kernel
-def _cg_iteration(fixed: ti.template(), per: ti.i32, rows: ti.i32, diag: ti.template(), mstart: ti.template(),
+def _cg_iteration(fixed: ti.template(), narrow: ti.template(), per: ti.i32, rows: ti.i32, diag: ti.template(), mstart: ti.template(),
                   mcol: ti.template(), mval: ti.template(), x: ti.template(), q: ti.template(),
                   aq: ti.template(), r: ti.template(), z: ti.template(), cg: ti.template(),
                   part: ti.template()):
@@ -231,7 +256,7 @@ def _cg_iteration(fixed: ti.template(), per: ti.i32, rows: ti.i32, diag: ti.temp
             if cg[None].done == 0:
                 acc = ti.f64(0.0)
                 for k in range(bk * per, ti.min(rows, (bk + 1) * per)):
-                    s = _row_times(k, diag, mstart, mcol, mval, q)
+                    s = _row_times(k, diag, mstart, mcol, mval, q, narrow)
                     aq[k] = s
                     acc += ti.cast(q[k], ti.f64) * s
                 part[bk][0] = acc
@@ -239,7 +264,7 @@ def _cg_iteration(fixed: ti.template(), per: ti.i32, rows: ti.i32, diag: ti.temp
     else:
         for k in range(rows):
             if cg[None].done == 0:
-                s = _row_times(k, diag, mstart, mcol, mval, q)
+                s = _row_times(k, diag, mstart, mcol, mval, q, narrow)
                 aq[k] = s
                 qaq += ti.cast(q[k], ti.f64) * s
     if cg[None].done == 0:
@@ -349,9 +374,19 @@ class PressureSolver:
         self.slots = int(slots)
         fb = ti.FieldsBuilder()
         self.mcol = ti.field(ti.i32)
+        self.moff = ti.field(ti.i16)  # the columns as offsets from the diagonal, when they fit
         self.mval = ti.field(self.vtype)
-        place_soa(fb, self.slots, self.mcol, self.mval)
+        place_soa(fb, self.slots, self.mcol, self.moff, self.mval)
         self._slot_tree = fb.finalize()
+        self.narrow = False
+
+    def pack_offsets(self) -> bool:
+        """Store the columns also as int16 offsets from the diagonal; the CG reads those (6 bytes
+        an entry instead of 8 with float32 entries) when every offset fits. Particles sorted by
+        cell keep a row's columns within a few slabs of cells of the diagonal; the largest offset
+        is read back each assembly, and a wider matrix falls back to the int32 columns."""
+        self.narrow = self.rows > 0 and int(_offsets(self.rows, self.mstart, self.mcol, self.moff)) <= OFFSET_MAX
+        return self.narrow
 
     def _alloc_scratch(self, slots: int):
         if self._scratch_tree is not None:
@@ -385,6 +420,7 @@ class PressureSolver:
         _compact(rows, self.rstart, self.mcount, self.tcol, self.tval, self.mstart, self.mcol, self.mval,
                  self.vtype)
         self.nnz = nnz
+        self.pack_offsets()
 
     def solve(self, p, tol: float, max_iter: int, clamp_negative: bool) -> tuple[int, float]:
         """Jacobi-PCG for the pressures of the solved particles, written to ``p.dyn.p`` (0 for the
@@ -395,8 +431,9 @@ class PressureSolver:
         """
         rows = self.rows
         per = max(1, -(-rows // DOT_BLOCKS))  # rows per partial sum
-        rz, bb, rr = _cg_init(self.fixed, per, rows, p.n, p.dyn, self.members, self.diag, self.rhs, self.mstart, self.mcol,
-                              self.mval, self.x, self.r, self.z, self.q, self.part)
+        cols = self.moff if self.narrow else self.mcol
+        rz, bb, rr = _cg_init(self.fixed, self.narrow, per, rows, p.n, p.dyn, self.members, self.diag, self.rhs,
+                              self.mstart, cols, self.mval, self.x, self.r, self.z, self.q, self.part)
         if bb == 0.0:  # p stays 0 everywhere
             return 0, 0.0
         tol2 = tol * tol * bb
@@ -408,8 +445,8 @@ class PressureSolver:
         while queued < max_iter:
             batch = min(READBACK_EVERY, max_iter - queued)
             for _ in range(batch):
-                _cg_iteration(self.fixed, per, rows, self.diag, self.mstart, self.mcol, self.mval, self.x, self.q,
-                              self.aq, self.r, self.z, cg, self.part)
+                _cg_iteration(self.fixed, self.narrow, per, rows, self.diag, self.mstart, cols, self.mval, self.x,
+                              self.q, self.aq, self.r, self.z, cg, self.part)
             queued += batch
             if cg[None].done != 0:
                 break
