@@ -177,13 +177,13 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
-    p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "order", "channel", "tradeoff",
+    p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "order", "columns", "channel", "tradeoff",
                                     "agree", "device", "all"),
                    help="which benchmark")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")
     p.add_argument("--quick", action="store_true", help="shorter runs (for a smoke check)")
-    p.add_argument("--precision", default="f64", choices=("f32", "f64"), help="speed, order: precision of the run")
+    p.add_argument("--precision", default="f64", choices=("f32", "f64"), help="speed, order, columns: precision of the run")
     p.add_argument("--plot", default="docs/speed_vs_error.png", help="tradeoff: where the speed-against-error plot goes")
     p.set_defaults(func=cmd_bench)
 
