@@ -131,15 +131,18 @@ def _dest_dense(n: ti.i32, ncell: ti.i32, cell: ti.template(), rank: ti.template
 def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
     """Store neighbour j of a row in the order found, tagged ``2 j + near`` (near: within
     sqrt(r2_near)), while the row fits its padding; returns the row's new (near, total) counts.
-    The tag is branch-free: only "within r2 or not" is a branch (as a second unpredictable
-    branch the near/far test took a count-only probe of the peer tank's rows from 46 to 59 ms;
-    in the whole search the gain was within machine noise); :func:`_compact` sorts near first."""
-    if r2ij < r2:
-        near = ti.select(r2ij < r2_near, 1, 0)
-        if m < width:
-            pad[base + m] = 2 * j + near
-        mn += near
-        m += 1
+    No branch on the data: every candidate is written to the row's next slot, and the slot
+    advances only if the candidate is within sqrt(r2), so a candidate that is not kept is
+    overwritten by the next one (about 3 in 4 candidates fail the test, unpredictably; the
+    branch it replaces cost 1.0-1.24x the search kernel's time, best of 8 alternating builds of
+    the same lists on the peer tank and the channel's paper preset). :func:`_compact` sorts
+    near first."""
+    keep = ti.select(r2ij < r2, 1, 0)
+    near = ti.select(r2ij < r2_near, 1, 0)  # near implies keep: r2_near <= r2
+    if m < width:
+        pad[base + m] = 2 * j + near
+    mn += near
+    m += keep
     return mn, m
 
 
