@@ -133,10 +133,11 @@ def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
     sqrt(r2_near)), while the row fits its padding; returns the row's new (near, total) counts.
     No branch on the data: every candidate is written to the row's next slot, and the slot
     advances only if the candidate is within sqrt(r2), so a candidate that is not kept is
-    overwritten by the next one (about 3 in 4 candidates fail the test, unpredictably; the
-    branch it replaces cost 1.0-1.24x the search kernel's time, best of 8 alternating builds of
-    the same lists on the peer tank and the channel's paper preset). :func:`_compact` sorts
-    near first."""
+    overwritten by the next one. About 3 in 4 candidates fail the test, in no pattern once the
+    flow has moved: the branch it replaces cost 1.0-1.24x the kernel's time (best of 8, medians
+    1.0-1.2x, alternating builds of the same lists on the peer tank's flow and the channel's paper
+    preset). On the regular lattices of ``tmps bench grid`` the branch predicts well, and the
+    two are within that bench's run-to-run spread. :func:`_compact` sorts near first."""
     keep = ti.select(r2ij < r2, 1, 0)
     near = ti.select(r2ij < r2_near, 1, 0)  # near implies keep: r2_near <= r2
     if m < width:
