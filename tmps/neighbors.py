@@ -131,19 +131,21 @@ def _dest_dense(n: ti.i32, ncell: ti.i32, cell: ti.template(), rank: ti.template
 def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
     """Store neighbour j of a row in the order found, tagged ``2 j + near`` (near: within
     sqrt(r2_near)), while the row fits its padding; returns the row's new (near, total) counts.
-    No branch on the data: every candidate is written to the row's next slot, and the slot
-    advances only if the candidate is within sqrt(r2), so a candidate that is not kept is
-    overwritten by the next one. About 3 in 4 candidates fail the test, in no pattern once the
-    flow has moved: the branch it replaces cost 1.0-1.24x the kernel's time (best of 8, medians
-    1.0-1.2x, alternating builds of the same lists on the peer tank's flow and the channel's paper
-    preset). On the regular lattices of ``tmps bench grid`` the branch predicts well, and the
-    two are within that bench's run-to-run spread. :func:`_compact` sorts near first."""
-    keep = ti.select(r2ij < r2, 1, 0)
-    near = ti.select(r2ij < r2_near, 1, 0)  # near implies keep: r2_near <= r2
-    if m < width:
-        pad[base + m] = 2 * j + near
-    mn += near
-    m += keep
+    The tag is branch-free: only "within r2 or not" is a branch (as a second unpredictable
+    branch the near/far test took a count-only probe of the peer tank's rows from 46 to 59 ms;
+    in the whole search the gain was within machine noise); :func:`_compact` sorts near first.
+
+    A keep with no branch at all (every candidate written to the next slot, the slot advanced by
+    the within-r2 bit) was tried and measured by hand (same lists built both ways, alternating,
+    in one process): 1.0-1.24x on the peer tank's flow and the channel's paper preset, but
+    0.85-0.91x on the regular lattices of ``tmps bench grid`` (and of every scene's first step),
+    where this branch predicts well; a few per cent of a step at best, not uniform, so not taken."""
+    if r2ij < r2:
+        near = ti.select(r2ij < r2_near, 1, 0)
+        if m < width:
+            pad[base + m] = 2 * j + near
+        mn += near
+        m += 1
     return mn, m
 
 
