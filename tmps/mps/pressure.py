@@ -135,26 +135,37 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
     return nnz
 
 
+@ti.func
+def _pack(e, k, c, col, moff):
+    """Entry e of row k has column c: stored as it is and as an int16 offset from the diagonal
+    (one past the int16 range wraps, and then ``moff`` is not used); returns |c - k|."""
+    col[e] = c
+    moff[e] = ti.cast(c - k, ti.i16)
+    return ti.abs(c - k)
+
+
 @ti.kernel
 def _compact(rows: ti.i32, start_in: ti.template(), count: ti.template(), col_in: ti.template(),
-             val_in: ti.template(), start: ti.template(), col: ti.template(), val: ti.template(),
-             vt: ti.template()):
+             val_in: ti.template(), start: ti.template(), col: ti.template(), moff: ti.template(),
+             val: ti.template(), vt: ti.template()) -> ti.i32:
+    """Pack the assembled rows into the CSR slots (columns, their int16 offsets and the values
+    in ``vt``); returns the largest |column - row| (the int16 offsets hold if it fits)."""
+    worst = 0
     for k in range(rows):
         for m in range(count[k]):
-            col[start[k] + m] = col_in[start_in[k] + m]
+            ti.atomic_max(worst, _pack(start[k] + m, k, col_in[start_in[k] + m], col, moff))
             val[start[k] + m] = ti.cast(val_in[start_in[k] + m], vt)
+    return worst
 
 
 @ti.kernel
 def _offsets(rows: ti.i32, mstart: ti.template(), mcol: ti.template(), moff: ti.template()) -> ti.i32:
-    """moff[e] = mcol[e] - k, row k's columns as int16 offsets from the diagonal; returns the
-    largest |offset| (an offset past the int16 range wraps, and then ``moff`` is not used)."""
+    """The int16 offsets of a matrix whose columns were written by hand (:func:`_compact` packs
+    an assembled one); returns the largest |offset|."""
     worst = 0
     for k in range(rows):
         for e in range(mstart[k], mstart[k + 1]):
-            o = mcol[e] - k
-            ti.atomic_max(worst, ti.abs(o))
-            moff[e] = ti.cast(o, ti.i16)
+            ti.atomic_max(worst, _pack(e, k, mcol[e], mcol, moff))
     return worst
 
 
@@ -381,11 +392,15 @@ class PressureSolver:
         self.narrow = False
 
     def pack_offsets(self) -> bool:
-        """Store the columns also as int16 offsets from the diagonal; the CG reads those (6 bytes
-        an entry instead of 8 with float32 entries) when every offset fits. Particles sorted by
-        cell keep a row's columns within a few slabs of cells of the diagonal; the largest offset
-        is read back each assembly, and a wider matrix falls back to the int32 columns."""
-        self.narrow = self.rows > 0 and int(_offsets(self.rows, self.mstart, self.mcol, self.moff)) <= OFFSET_MAX
+        """Store the columns of a matrix filled by hand also as int16 offsets from the diagonal
+        (:meth:`assemble` packs its own in the compaction); see :meth:`_use_offsets`."""
+        return self._use_offsets(int(_offsets(self.rows, self.mstart, self.mcol, self.moff)))
+
+    def _use_offsets(self, worst: int) -> bool:
+        """The CG reads the int16 offsets (6 bytes an entry instead of 8 with float32 entries) when
+        the largest |column - row|, ``worst``, fits; particles sorted by cell keep a row's columns
+        within a few slabs of cells of the diagonal; a wider matrix keeps the int32 columns."""
+        self.narrow = self.rows > 0 and worst <= OFFSET_MAX
         return self.narrow
 
     def _alloc_scratch(self, slots: int):
@@ -417,10 +432,10 @@ class PressureSolver:
         exclusive_scan(self.mcount, rows, self.mstart, self.msums)
         if nnz > self.slots:
             self._alloc_slots(int(nnz * 1.25) + 1)
-        _compact(rows, self.rstart, self.mcount, self.tcol, self.tval, self.mstart, self.mcol, self.mval,
-                 self.vtype)
+        worst = _compact(rows, self.rstart, self.mcount, self.tcol, self.tval, self.mstart, self.mcol, self.moff,
+                         self.mval, self.vtype)
         self.nnz = nnz
-        self.pack_offsets()
+        self._use_offsets(int(worst))
 
     def solve(self, p, tol: float, max_iter: int, clamp_negative: bool) -> tuple[int, float]:
         """Jacobi-PCG for the pressures of the solved particles, written to ``p.dyn.p`` (0 for the
