@@ -37,7 +37,7 @@ cond(A) 1e-6 that the residual tolerance already allows. An entry then costs
 3.1 d Laplacian) the entries are over 90 % of an iteration's bytes. With the
 particles sorted by cell a row's columns lie within a few slabs of cells of
 its own, so the CG reads them as int16 offsets from the diagonal when they
-all fit (:meth:`PressureSolver.pack_offsets`): 6 bytes an entry.
+all fit (packed in the compaction, :func:`_pack`): 6 bytes an entry.
 """
 
 
@@ -172,7 +172,7 @@ def _offsets(rows: ti.i32, mstart: ti.template(), mcol: ti.template(), moff: ti.
 @ti.func
 def _row_times(k, diag, mstart, mcol, mval, v, narrow: ti.template()):
     """(A v)_k: the diagonal and the row's stored entries; with ``narrow``, ``mcol`` holds
-    int16 offsets from k (see :func:`_offsets`), else the columns."""
+    int16 offsets from k (see :func:`_pack`), else the columns."""
     s = diag[k] * v[k]
     for e in range(mstart[k], mstart[k + 1]):
         c = 0
