@@ -2,10 +2,10 @@
 
 On the CPU every floating-point sum whose terms come from several particles is added in an order
 fixed by the data, not by the threads: the cell sort is stable (a cell's particles keep their
-order), the CG's dot products are sums of fixed 512-row blocks added in block order, a gravel
-sums over its own particles in id order, and the bed's wear is added gravel after gravel. So
-one thread and two must agree exactly; a race, a thread-dependent branch or a new atomic float
-sum shows as a difference. Before the fixed order (a9f39dc) the dam break differed by
+order), the CG's dot products are sums of 8192 fixed blocks of rows added in block order, a gravel
+sums over its own particles in id order, the bed's wear is added gravel after gravel, and the
+sparse grid's cell lists are put in index order. So one thread and two must agree exactly; a
+race, a thread-dependent branch or a new atomic float sum shows as a difference. Before the fixed order (a9f39dc) the dam break differed by
 6.9e-13 m after 150 steps and the channel by 4.8e-11 m after 500.
 
 This is the CPU half of the CPU/CUDA agreement check (``tmps bench agree --arch cuda``), where
@@ -19,10 +19,14 @@ from tmps import agree
 from tmps.state import Kind
 
 
-@pytest.mark.parametrize("scene,steps", [("dam_break", 40), ("channel", 30)])
-def test_one_thread_and_two_give_the_same_bits(tmp_path, scene, steps):
-    one = agree.run(scene, "ci", steps, tmp_path / "one", threads=1)
-    two = agree.run(scene, "ci", steps, tmp_path / "two", threads=2)
+# the sparse grid appends to its cell lists in the threads' order and then sorts each list: without
+# the sort the channel's case differed by 1e-14 d after 30 steps
+@pytest.mark.parametrize("scene,steps,grid", [("dam_break", 40, "dense"), ("channel", 30, "dense"),
+                                              ("channel", 30, "sparse")])
+def test_one_thread_and_two_give_the_same_bits(tmp_path, scene, steps, grid):
+    over = {"numerics": {"grid": grid}}
+    one = agree.run(scene, "ci", steps, tmp_path / "one", threads=1, over=over)
+    two = agree.run(scene, "ci", steps, tmp_path / "two", threads=2, over=over)
     if scene == "channel":  # the case is there for the gravel kernels: one gravel at least is in
         assert np.sum(agree.final_state(two)["kind"] == Kind.SOLID) > 0
     c = agree.compare(one, two)

@@ -52,9 +52,12 @@ def compare(run_a, run_b) -> dict:
             "dp": float(np.abs(a["p"] - b["p"]).max() / pmax)}
 
 
-def run(scene: str, preset: str, steps: int, out, arch: str = "cpu", threads: int | None = None) -> Path:
-    """``scene`` to ``steps`` steps (f64) in a process of its own; its output folder."""
+def run(scene: str, preset: str, steps: int, out, arch: str = "cpu", threads: int | None = None,
+        over: dict | None = None) -> Path:
+    """``scene`` to ``steps`` steps (f64) in a process of its own, with ``over`` (overrides by
+    section); its output folder."""
+    from .config import deep_merge
     from .runner import run_apart
 
-    run_apart(scene, preset, out, arch, {"run": {"max_steps": steps}}, threads)
+    run_apart(scene, preset, out, arch, deep_merge(over or {}, {"run": {"max_steps": steps}}), threads)
     return Path(out)

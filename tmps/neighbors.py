@@ -288,8 +288,35 @@ def _bin_sparse(n: ti.i32, dyn: ti.template(), lists: ti.template(), lo: f64x3, 
         ti.append(lists.parent(), c, i)
 
 
+@ti.kernel
+def _rank_sparse(n: ti.i32, dyn: ti.template(), lists: ti.template(), rank: ti.template(), lo: f64x3,
+                 inv_h: float, dims: ivec3):
+    """Each particle's place in its cell's list in index order: the particles of its cell with a
+    smaller index (the appends of :func:`_bin_sparse` land in the order the threads take)."""
+    for i in range(n):
+        c = cell_of(dyn[i].x, lo, inv_h, dims)
+        r = 0
+        for k in range(ti.length(lists.parent(), c)):
+            r += ti.select(lists[c[0], c[1], c[2], k] < i, 1, 0)
+        rank[i] = r
+
+
+@ti.kernel
+def _place_sparse(n: ti.i32, dyn: ti.template(), lists: ti.template(), rank: ti.template(), lo: f64x3,
+                  inv_h: float, dims: ivec3):
+    """Rewrite each cell's list in index order (the ranks of :func:`_rank_sparse`)."""
+    for i in range(n):
+        c = cell_of(dyn[i].x, lo, inv_h, dims)
+        lists[c[0], c[1], c[2], rank[i]] = i
+
+
 class SparseGrid:
-    """Pointer-block cell grid with per-cell dynamic lists; particles are not reordered."""
+    """Pointer-block cell grid with per-cell dynamic lists; particles are not reordered.
+
+    Each cell's list is put in index order after the appends, so a neighbour row, and every sum
+    over it, comes out the same on any thread count (without it the channel's ``ci`` preset on
+    1 and 2 threads differed by 1e-14 d after 30 steps). The sort took the peer tank's binning
+    from 3.8 to 12.0 ms, against 191 ms for its neighbour rows (best of 7, by hand)."""
 
     name = "sparse"
     #: per-cell lists cost a lookup per cell: 27 cells of r
@@ -302,12 +329,16 @@ class SparseGrid:
         self.lists = ti.field(ti.i32)
         self.block = fb.pointer(ti.ijk, nblocks)
         self.block.dense(ti.ijk, SPARSE_BLOCK).dynamic(ti.l, max_per_cell, chunk_size=16).place(self.lists)
+        self.rank = ti.field(ti.i32)  # each particle's place in its cell's list
+        fb.dense(ti.i, capacity).place(self.rank)
         self._tree = fb.finalize()
 
     def bin(self, p) -> None:
         self.block.deactivate_all()
         lo, inv_h, dims = self.spec.args()
         _bin_sparse(p.n, p.dyn, self.lists, lo, inv_h, dims)
+        _rank_sparse(p.n, p.dyn, self.lists, self.rank, lo, inv_h, dims)   # index order in each cell:
+        _place_sparse(p.n, p.dyn, self.lists, self.rank, lo, inv_h, dims)  # the same on any thread count
 
     def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
