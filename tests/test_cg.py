@@ -83,14 +83,17 @@ def test_naive_baseline_solves_the_same_system():
     x_true, p, solver = _known_system(n)
     tol = 1e-10 if p.dyn.p.to_numpy().dtype == np.float64 else 1e-5
     it, _ = solver.solve(p, tol, 10 * n, clamp_negative=False)
-    naive = NaiveCG(solver)
-    it_naive, res = naive.solve(tol, 10 * n)
-    x = naive.x.to_numpy()
-    dtype_eps = np.finfo(x.dtype).eps
-    assert res < max(tol, 1e3 * dtype_eps)
-    assert np.linalg.norm(x - x_true) / np.linalg.norm(x_true) < 10 * max(res, 1e3 * dtype_eps)  # cond(A) < 10
-    assert abs(it_naive - it) <= 1
-    naive.destroy()
+    # its rows in the solver's order, and shuffled (as the bench's id order shuffles them): Jacobi-PCG
+    # does not depend on the numbering, so the same bounds hold once the solution is put back
+    for order in (None, np.random.default_rng(3).permutation(n)):
+        naive = NaiveCG(solver, order=order)
+        it_naive, res = naive.solve(tol, 10 * n)
+        x = naive.solution()
+        dtype_eps = np.finfo(x.dtype).eps
+        assert res < max(tol, 1e3 * dtype_eps)
+        assert np.linalg.norm(x - x_true) / np.linalg.norm(x_true) < 10 * max(res, 1e3 * dtype_eps)  # cond(A) < 10
+        assert abs(it_naive - it) <= 1
+        naive.destroy()
     p.destroy()
     solver.destroy()
 

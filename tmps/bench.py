@@ -366,18 +366,22 @@ def bench_speed(args) -> None:
                      f"{total:.1f} | {its / steps:.1f} | {ms['cg'] * steps / max(its, 1):.2f} | {gbs:.1f} | "
                      f"{100 * gbs / bw:.0f} % |")
         if side is not None:
-            per_it = side["naive_s"] / side["naive_it"]
-            naive_step = per_it * its / steps / NAIVE["cg_share"]
+            def naive_part(k, where):
+                per_it = side[f"{k}_s"] / side[f"{k}_it"]
+                naive_step = per_it * its / steps / NAIVE["cg_share"]
+                return (f"the naive CG {where} {side[f'{k}_it']} in {side[f'{k}_s']:.3f} s ({1e3 * per_it:.2f} ms each): "
+                        f"**{side[f'{k}_s'] / side['ours_s']:.2f}x**, so a naive step whose CG is "
+                        f"{100 * NAIVE['cg_share']:.0f} % of it (the issue's share) at this step's {its / steps:.0f} "
+                        f"iterations would take {naive_step:.2f} s against tmps's {total / 1e3:.2f} s: "
+                        f"**{naive_step * 1e3 / total:.2f}x**")
             side_line = (f"{label}, side by side with the naive CG (`tmps.naive`: rows padded to 64 slots, three launches "
                          f"and host read-backs an iteration) on the last step's system ({unknowns} unknowns, {nnz} "
-                         f"entries), both from p = 0 to a relative residual of 1e-6, best of 3 alternating runs: "
+                         f"entries), all from p = 0 to a relative residual of 1e-6, best of 3 alternating runs: "
                          f"tmps's fused CG {side['ours_it']} iterations in {side['ours_s']:.3f} s "
-                         f"({1e3 * side['ours_s'] / side['ours_it']:.2f} ms each), the naive CG {side['naive_it']} in "
-                         f"{side['naive_s']:.3f} s ({1e3 * per_it:.2f} ms each): **{side['naive_s'] / side['ours_s']:.2f}x**; "
-                         f"the two solutions differ by {side['diff']:.1e} of the peak pressure. A naive step whose CG "
-                         f"is {100 * NAIVE['cg_share']:.0f} % of it (the issue's share) at this step's "
-                         f"{its / steps:.0f} iterations would take {naive_step:.2f} s against tmps's "
-                         f"{total / 1e3:.2f} s: **{naive_step * 1e3 / total:.2f}x**.")
+                         f"({1e3 * side['ours_s'] / side['ours_it']:.2f} ms each); "
+                         f"{naive_part('naive', 'over the cell-sorted rows')}; "
+                         f"{naive_part('unsorted', 'over the rows in particle-id order (a code that never sorts)')}. "
+                         f"The solutions differ by at most {side['diff']:.1e} of the peak pressure.")
         if label == SPEED_CASES[2][0]:
             big = (n, total, ms["cg"], its / steps, label)
         last = (n, total, ms["cg"], its / steps, label)
@@ -416,20 +420,22 @@ def _naive_side_by_side(sim, max_iter: int, tol: float = 1e-6, repeats: int = 3)
     from .naive import NaiveCG
 
     solver, p = sim.solver, sim.particles
-    naive = NaiveCG(solver)
-    best = {"ours_s": float("inf"), "naive_s": float("inf")}
+    ids = p.info.id.to_numpy()[solver.members.to_numpy()[: solver.rows]]
+    naives = {"naive": NaiveCG(solver), "unsorted": NaiveCG(solver, order=np.argsort(ids, kind="stable"))}
+    best = {"ours_s": float("inf"), **{f"{k}_s": float("inf") for k in naives}}
     try:
         for _ in range(repeats):
             p.dyn.p.fill(0.0)  # no warm start for either
             best["ours_it"], t = _timed_from_zero(lambda: solver.solve(p, tol, max_iter, False))
             best["ours_s"] = min(best["ours_s"], t)
-            best["naive_it"], t = _timed_from_zero(lambda: naive.solve(tol, max_iter))
-            best["naive_s"] = min(best["naive_s"], t)
+            for k, naive in naives.items():
+                best[f"{k}_it"], t = _timed_from_zero(lambda: naive.solve(tol, max_iter))
+                best[f"{k}_s"] = min(best[f"{k}_s"], t)
         x_ours = solver.x.to_numpy()[: solver.rows].astype(np.float64)
-        x_naive = naive.x.to_numpy()[: solver.rows].astype(np.float64)
-        best["diff"] = _peak_relative(x_naive, x_ours)
+        best["diff"] = max(_peak_relative(n.solution().astype(np.float64), x_ours) for n in naives.values())
     finally:
-        naive.destroy()
+        for naive in naives.values():
+            naive.destroy()
     return best
 
 

@@ -9,9 +9,11 @@ launches per iteration, each reduction read back to the host:
    x \\mathrel{+}= \\alpha p,\\; r \\mathrel{-}= \\alpha q,\\; z = r / \\mathrm{diag}(A),\\;
    \\beta = \\frac{r\\cdot z}{(r\\cdot z)_{old}};\\quad p = z + \\beta p
 
-This is that solver over the matrix :class:`tmps.mps.pressure.PressureSolver` assembled (the
-same rows, in the same particle order, so the baseline keeps the cell sort's locality: the
-comparison understates what the sort bought), for ``tmps bench speed`` only; no run uses it.
+This is that solver over the matrix :class:`tmps.mps.pressure.PressureSolver` assembled, for
+``tmps bench speed`` only; no run uses it. By default its rows are the solver's, in the cell-sorted
+particle order, so the baseline keeps the sort's locality; with ``order`` (a permutation of the
+rows: ``order[r]`` is the solver's row that becomes row ``r``) it holds them in another order, such
+as the particles' id order, the order of a code that never sorts them.
 """
 
 import numpy as np
@@ -78,10 +80,14 @@ class NaiveCG:
     Owns its SNode tree; ``destroy()`` frees it.
     """
 
-    def __init__(self, solver, width: int = WIDTH):
+    def __init__(self, solver, width: int = WIDTH, order: np.ndarray | None = None):
         rows = solver.rows
         start = solver.mstart.to_numpy()[: rows + 1]
         counts = np.diff(start)
+        order = np.arange(rows) if order is None else np.asarray(order, np.int64)
+        if sorted(order.tolist()) != list(range(rows)):
+            raise ValueError(f"order must be a permutation of the {rows} rows")
+        self.order = order
         if counts.size and counts.max() > width:
             raise ValueError(f"a PPE row has {int(counts.max())} entries, more than the naive code's {width} slots "
                              "(its PPE used the 2.1 d Laplacian radius)")
@@ -96,16 +102,18 @@ class NaiveCG:
         self._tree = fb.finalize()
         nnz = int(start[-1])
         mcol, mval = solver.mcol.to_numpy()[:nnz], solver.mval.to_numpy()[:nnz]
+        new_of = np.empty(rows, np.int64)
+        new_of[order] = np.arange(rows)  # the naive row of each solver row
         row = np.repeat(np.arange(rows), counts)
-        slot = row * width + (np.arange(nnz) - start[row])
+        slot = new_of[row] * width + (np.arange(nnz) - start[row])
         fdt = to_numpy_type(self.val.dtype)
         col = np.full(rows * width, -1, np.int32)
         val = np.zeros(rows * width, fdt)
-        col[slot], val[slot] = mcol, mval
+        col[slot], val[slot] = new_of[mcol], mval
         self.col.from_numpy(col)
         self.val.from_numpy(val)
-        self.diag.from_numpy(solver.diag.to_numpy()[:rows].astype(fdt))
-        self.rhs.from_numpy(solver.rhs.to_numpy()[:rows].astype(fdt))
+        self.diag.from_numpy(solver.diag.to_numpy()[:rows][order].astype(fdt))
+        self.rhs.from_numpy(solver.rhs.to_numpy()[:rows][order].astype(fdt))
 
     def solve(self, tol: float, max_iter: int) -> tuple[int, float]:
         """From x = 0 to |r| / |b| < ``tol``; returns (iterations, relative residual)."""
@@ -120,6 +128,12 @@ class NaiveCG:
             _direction(self.rows, rz_new / rz, self.z, self.p)
             rz, it = rz_new, it + 1
         return it, float(np.sqrt(rr / bb))
+
+    def solution(self) -> np.ndarray:
+        """The last solve's x in the solver's row order."""
+        x = np.empty(self.rows, to_numpy_type(self.x.dtype))
+        x[self.order] = self.x.to_numpy()[: self.rows]
+        return x
 
     def destroy(self) -> None:
         self._tree.destroy()
