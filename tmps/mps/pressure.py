@@ -172,7 +172,12 @@ def _offsets(rows: ti.i32, mstart: ti.template(), mcol: ti.template(), moff: ti.
 @ti.func
 def _row_times(k, diag, mstart, mcol, mval, v, narrow: ti.template()):
     """(A v)_k: the diagonal and the row's stored entries; with ``narrow``, ``mcol`` holds
-    int16 offsets from k (see :func:`_pack`), else the columns."""
+    int16 offsets from k (see :func:`_pack`), else the columns.
+
+    One running sum, as written: four partial sums over the row (entries dealt round them, added
+    at the end) were tried and ran 1.4-1.6x slower an iteration on the peer tank's default systems
+    at 10 and 6.9 mm (3.3 against 2.0-2.3 ms, 13.6 against 9.9 ms, best of 5, by hand): the
+    compiler does better with the plain loop."""
     s = diag[k] * v[k]
     for e in range(mstart[k], mstart[k + 1]):
         c = 0
