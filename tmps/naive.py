@@ -85,7 +85,7 @@ class NaiveCG:
         start = solver.mstart.to_numpy()[: rows + 1]
         counts = np.diff(start)
         order = np.arange(rows) if order is None else np.asarray(order, np.int64)
-        if sorted(order.tolist()) != list(range(rows)):
+        if not np.array_equal(np.sort(order), np.arange(rows)):
             raise ValueError(f"order must be a permutation of the {rows} rows")
         self.order = order
         if counts.size and counts.max() > width:
