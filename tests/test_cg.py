@@ -112,3 +112,34 @@ def test_a_column_beyond_int16_keeps_the_int32_columns():
     assert np.linalg.norm(x - x_true) / np.linalg.norm(x_true) < 10 * 1e-5  # cond(A) < 10
     p.destroy()
     solver.destroy()
+
+
+def test_absolute_stop_leaves_at_most_its_rms_residual():
+    # the step's cg_compression stop: |r| <= max(tol |b|, atol sqrt(rows)). With tol out of reach
+    # the solve must stop on atol, and the true residual b - A x (in numpy) must then be within
+    # atol in RMS (round-off aside: the recursive residual CG tracks drifts from the true one by
+    # about eps |b|, far below atol here)
+    n = 400
+    x_true, p, solver = _known_system(n)
+    b = solver.rhs.to_numpy()[:n].astype(np.float64)
+    rms_b = np.sqrt(np.mean(b * b))
+    shift = 2.0 + 0.5 * (np.arange(n) % 3)
+
+    def true_rms_residual(x):
+        ax = shift * x
+        ax[1:] -= x[:-1]
+        ax[:-1] -= x[1:]
+        return np.sqrt(np.mean((b - ax) ** 2))
+
+    it_rel, _ = solver.solve(p, 1e-8, 10 * n, clamp_negative=False)
+    for atol in (1e-2 * rms_b, 1e-4 * rms_b):
+        p.dyn.p.fill(0.0)  # from zero, as the relative solve started
+        it, _ = solver.solve(p, 1e-14, 10 * n, clamp_negative=False, atol=atol)
+        assert solver.converged
+        assert true_rms_residual(p.dyn.p.to_numpy()[:n].astype(np.float64)) <= atol * (1 + 1e-6)
+        assert 0 < it < it_rel  # an RMS residual of 1e-2 or 1e-4 of |b|'s is reached before 1e-8 of |b|
+    # an atol the warm start already meets: no iteration
+    it, _ = solver.solve(p, 1e-14, 10 * n, clamp_negative=False, atol=rms_b)
+    assert it == 0 and solver.converged
+    p.destroy()
+    solver.destroy()

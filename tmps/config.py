@@ -75,6 +75,9 @@ class Numerics:
                                       doc="K&O collision: pairs closer than this approach no further (0 turns it off)")
     collision_restitution: float = param(0.2, "", 0.0, 1.0, doc="restitution of the K&O particle collision")
     cg_tol: float = param(1e-6, "", 1e-14, 1e-1, doc="Jacobi-PCG relative residual |r| / |b|")
+    cg_compression: float = param(0.0, "", 0.0, 1e-2,
+                                  doc="eta: the CG also stops once its RMS residual leaves an RMS compression "
+                                  "error of eta in the step, |r|_rms dt^2 / rho <= eta (0: cg_tol alone)")
     matrix_precision: str = param("f32", choices=("f32", "full"),
                                   doc="storage of the PPE matrix's off-diagonal entries: float32 (a third less "
                                   "CG traffic in f64 runs, error far inside cg_tol's) or the run's precision")

@@ -63,8 +63,8 @@ def advance(sim, timers: dict | None = None) -> dict:
     mark("explicit")
     sim.solver.assemble(p, nl, d, rho, dt, num, ratio)               # PPE rows + source term
     mark("assemble")
-    it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter,
-                               num.clamp_negative_pressure)          # Jacobi-PCG, warm start
+    it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter, num.clamp_negative_pressure,
+                               num.cg_compression * rho / (dt * dt))  # Jacobi-PCG, warm start
     mark("cg")
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                           ops.GRADIENT_FORMS[num.gradient], p.acc)  # grad p at x*
@@ -145,10 +145,10 @@ def _guard(sim, info: dict, bad: int, out: int) -> None:
         raise StabilityError(f"non-finite state at {where}: {bad} particles, first {_worst(sim, 'nan')}")
     if out:
         raise StabilityError(f"{out} particles left the domain at {where}, first {_worst(sim, 'out')}")
-    if info["cg_residual"] > num.cg_tol:  # the iteration cap, or a breakdown (q.Aq <= 0) before it
+    if not sim.solver.converged:  # the iteration cap, or a breakdown (q.Aq <= 0) before it
         raise StabilityError(f"pressure CG did not converge at {where}: residual {info['cg_residual']:.3g} "
-                             f"> numerics.cg_tol {num.cg_tol:g} after {info['cg_iterations']} iterations "
-                             f"(cap numerics.cg_max_iter = {num.cg_max_iter})")
+                             f"> numerics.cg_tol {num.cg_tol:g} (numerics.cg_compression {num.cg_compression:g}) "
+                             f"after {info['cg_iterations']} iterations (cap numerics.cg_max_iter = {num.cg_max_iter})")
     if info["courant"] > 1.0:
         raise StabilityError(f"Courant number {info['courant']:.3g} > 1 at {where} (max speed "
                              f"{info['vmax']:.3g} m/s, dt {info['dt']:.3g} s)")

@@ -26,7 +26,11 @@ neighbour row i (written in one pass).
 
 The solve is Jacobi-preconditioned CG on the unknowns of the solved
 particles, warm-started from the last pressure, stopped at a relative
-residual ``|b - A p| / |b| < tol``. Dot products accumulate in float64; on the
+residual ``|b - A p| / |b| < tol`` or, with ``atol``, at an RMS residual
+``|b - A p| / sqrt(rows) < atol``, whichever comes first (the step passes
+``atol = eta rho / dt^2``: a residual r leaves a compression r dt^2 / rho
+in the step, so eta is the RMS compression error the solve may leave,
+``numerics.cg_compression``). Dot products accumulate in float64; on the
 CPU as block sums added in a fixed order (``DOT_BLOCKS``), so a solve gives the
 same bits on any number of threads.
 The off-diagonal entries may be stored in float32 (``numerics.matrix_precision``):
@@ -348,6 +352,7 @@ class PressureSolver:
             raise ValueError(f"matrix = {matrix!r}: allowed {', '.join(MATRIX_PRECISIONS)}")
         self.vtype = ti.f32 if matrix == "f32" else float
         self.capacity = capacity
+        self.converged = True  # the last solve's (see solve)
         fb = ti.FieldsBuilder()
         self.diag = ti.field(float)
         self.rhs = ti.field(float)
@@ -442,9 +447,11 @@ class PressureSolver:
         self.nnz = nnz
         self._use_offsets(int(worst))
 
-    def solve(self, p, tol: float, max_iter: int, clamp_negative: bool) -> tuple[int, float]:
+    def solve(self, p, tol: float, max_iter: int, clamp_negative: bool, atol: float = 0.0) -> tuple[int, float]:
         """Jacobi-PCG for the pressures of the solved particles, written to ``p.dyn.p`` (0 for the
-        rest); returns (iterations, final relative residual).
+        rest), until |r| <= max(tol |b|, atol sqrt(rows)); returns (iterations, final relative
+        residual); ``self.converged`` says whether it stopped there (not at ``max_iter`` or a
+        breakdown).
 
         Iterations are queued in batches of ``READBACK_EVERY`` between host
         read-backs of the residual; iterations past convergence are no-ops.
@@ -455,8 +462,9 @@ class PressureSolver:
         rz, bb, rr = _cg_init(self.fixed, self.narrow, per, rows, p.n, p.dyn, self.members, self.diag, self.rhs,
                               self.mstart, cols, self.mval, self.x, self.r, self.z, self.q, self.part)
         if bb == 0.0:  # p stays 0 everywhere
+            self.converged = True
             return 0, 0.0
-        tol2 = tol * tol * bb
+        tol2 = max(tol * tol * bb, atol * atol * rows)
         cg = self.cg
         cg[None].rz, cg[None].rr, cg[None].tol2 = rz, rr, tol2
         cg[None].iterations = 0
@@ -471,6 +479,7 @@ class PressureSolver:
             if cg[None].done != 0:
                 break
         it, rr = int(cg[None].iterations), float(cg[None].rr)
+        self.converged = rr <= tol2
         _scatter(rows, p.dyn, self.members, self.x, int(clamp_negative))
         return it, float((rr / bb) ** 0.5)
 
