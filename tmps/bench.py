@@ -220,6 +220,8 @@ PPE_VARIANTS = [
     ("default, CG tolerance 1e-4", {"cg_tol": 1e-4}),  # fewer iterations: what does the resting tank say?
     ("default, CG tolerance 1e-3", {"cg_tol": 1e-3}),
     ("default, CG tolerance 1e-2", {"cg_tol": 1e-2}),
+    ("default, compression stop 1e-6", {"cg_compression": 1e-6}),  # the absolute stop (README "Speed")
+    ("default, compression stop 1e-5", {"cg_compression": 1e-5}),
 ]
 
 
