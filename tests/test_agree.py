@@ -5,8 +5,9 @@ fixed by the data, not by the threads: the cell sort is stable (a cell's particl
 order), the CG's dot products are sums of 8192 fixed blocks of rows added in block order, a gravel
 sums over its own particles in id order, the bed's wear is added gravel after gravel, and the
 sparse grid's cell lists are put in index order. So one thread and two must agree exactly; a
-race, a thread-dependent branch or a new atomic float sum shows as a difference. Before the fixed order (a9f39dc) the dam break differed by
-6.9e-13 m after 150 steps and the channel by 4.8e-11 m after 500.
+race, a thread-dependent branch or a new atomic float sum shows as a difference. Before the fixed
+order (a9f39dc) the dam break differed by 6.9e-13 m after 150 steps and the channel by 4.8e-11 m
+after 500.
 
 This is the CPU half of the CPU/CUDA agreement check (``tmps bench agree --arch cuda``), where
 CUDA's atomic sums differ in the last bits and only round-off agreement is asked.

@@ -117,8 +117,9 @@ def test_a_column_beyond_int16_keeps_the_int32_columns():
 def test_absolute_stop_leaves_at_most_its_rms_residual():
     # the step's cg_compression stop: |r| <= max(tol |b|, atol sqrt(rows)). With tol out of reach
     # the solve must stop on atol, and the true residual b - A x (in numpy) must then be within
-    # atol in RMS (round-off aside: the recursive residual CG tracks drifts from the true one by
-    # about eps |b|, far below atol here)
+    # atol in RMS, up to round-off: x is stored in the run's precision and the recursive residual
+    # CG tracks drifts from the true one, each by about eps |A| |x| <= 10 eps |b| (cond(A) < 10),
+    # against an atol of at least 1e-4 |b| here
     n = 400
     x_true, p, solver = _known_system(n)
     b = solver.rhs.to_numpy()[:n].astype(np.float64)
@@ -136,7 +137,8 @@ def test_absolute_stop_leaves_at_most_its_rms_residual():
         p.dyn.p.fill(0.0)  # from zero, as the relative solve started
         it, _ = solver.solve(p, 1e-14, 10 * n, clamp_negative=False, atol=atol)
         assert solver.converged
-        assert true_rms_residual(p.dyn.p.to_numpy()[:n].astype(np.float64)) <= atol * (1 + 1e-6)
+        x = p.dyn.p.to_numpy()[:n]
+        assert true_rms_residual(x.astype(np.float64)) <= atol + 10 * np.finfo(x.dtype).eps * rms_b
         assert 0 < it < it_rel  # an RMS residual of 1e-2 or 1e-4 of |b|'s is reached before 1e-8 of |b|
     # an atol the warm start already meets: no iteration
     it, _ = solver.solve(p, 1e-14, 10 * n, clamp_negative=False, atol=rms_b)

@@ -77,7 +77,9 @@ class Numerics:
     cg_tol: float = param(1e-6, "", 1e-14, 1e-1, doc="Jacobi-PCG relative residual |r| / |b|")
     cg_compression: float = param(0.0, "", 0.0, 1e-2,
                                   doc="eta: the CG also stops once its RMS residual leaves an RMS compression "
-                                  "error of eta in the step, |r|_rms dt^2 / rho <= eta (0: cg_tol alone)")
+                                  "error of eta in the step, |r|_rms dt^2 / rho <= eta (0: cg_tol alone; "
+                                  "the dam breaks' source is 1.5-2e-3 a step, so near 1e-2 the solve would not "
+                                  "iterate at all)")
     matrix_precision: str = param("f32", choices=("f32", "full"),
                                   doc="storage of the PPE matrix's off-diagonal entries: float32 (a third less "
                                   "CG traffic in f64 runs, error far inside cg_tol's) or the run's precision")
