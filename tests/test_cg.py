@@ -26,13 +26,19 @@ def _fill_poisson(n: ti.i32, diag: ti.template(), mstart: ti.template(), mcol: t
     mstart[n] = 2 * n
 
 
+def _poisson_times(x: np.ndarray) -> np.ndarray:
+    """A x in numpy for the matrix of :func:`_fill_poisson`, A = tridiag(-1, 2 + s_i, -1)."""
+    ax = (2.0 + 0.5 * (np.arange(len(x)) % 3)) * x
+    ax[:-1] -= x[1:]
+    ax[1:] -= x[:-1]
+    return ax
+
+
 def _known_system(n: int = 400):
     """(x*, particles, solver) with the solver holding A x = b for a known x*."""
     rng = np.random.default_rng(3)
     x_true = rng.normal(size=n)
-    b = (2.0 + 0.5 * (np.arange(n) % 3)) * x_true  # A x*, A = tridiag(-1, 2 + s_i, -1)
-    b[:-1] -= x_true[1:]
-    b[1:] -= x_true[:-1]
+    b = _poisson_times(x_true)
     p = particles_from(np.zeros((n, 3)))
     solver = PressureSolver(n, 2 * n)
     bf = ti.field(float, shape=n)
@@ -124,13 +130,9 @@ def test_absolute_stop_leaves_at_most_its_rms_residual():
     x_true, p, solver = _known_system(n)
     b = solver.rhs.to_numpy()[:n].astype(np.float64)
     rms_b = np.sqrt(np.mean(b * b))
-    shift = 2.0 + 0.5 * (np.arange(n) % 3)
 
     def true_rms_residual(x):
-        ax = shift * x
-        ax[1:] -= x[:-1]
-        ax[:-1] -= x[1:]
-        return np.sqrt(np.mean((b - ax) ** 2))
+        return np.sqrt(np.mean((b - _poisson_times(x)) ** 2))
 
     it_rel, _ = solver.solve(p, 1e-8, 10 * n, clamp_negative=False)
     for atol in (1e-2 * rms_b, 1e-4 * rms_b):
