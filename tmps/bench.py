@@ -668,7 +668,7 @@ def plot_tradeoff(rows_db, rows_peer, path) -> None:
     """Error on x, wall time on y: the dam-break sweep, and the peer tank with the peers drawn in."""
     from .report import figure, save_figure
 
-    fig = figure(figsize=(12, 7.5))
+    fig = figure(figsize=(12, 8.5))
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     _numbered(ax1, rows_db, lambda r: r["wall"])
     ax1.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time (s)", yscale="log",
