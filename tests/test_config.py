@@ -19,7 +19,6 @@ BAD = [
     ({"numerics": {"cg_max_iter": 2.5}}, ["numerics.cg_max_iter", "expected an integer"]),
     ({"numerics": {"cg_tol": 1.0}}, ["numerics.cg_tol", "out of range"]),
     ({"numerics": {"courant": 0.0}}, ["numerics.courant", "(0.0, 1.0]"]),
-    ({"numerics": {"courant": 0.4}}, ["numerics.neighbor_skin = 0.4 d", "neighbor_skin >= 0.8", "courant <= 0.2"]),
     ({"numerics": {"surface_threshold": 1.0}}, ["numerics.surface_threshold", "[0.5, 1.0)"]),
     ({"numerics": {"dt_max": float("nan")}}, ["numerics.dt_max", "finite"]),
     ({"numerics": {"clamp_negative_pressure": "yes"}}, ["numerics.clamp_negative_pressure", "true/false"]),
@@ -95,7 +94,7 @@ def test_bad_bed_mesh_format_and_abrasion_radius_are_refused():
     from tmps.simulation import Simulation
 
     cfg = sc.config("ci", [{"abrasion": {"radius": 3.2}, "numerics": {"re_laplacian": 2.1}}])
-    with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds the neighbour-list radius 2.5 d"):
+    with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds the neighbour-list radius 2.3 d"):
         check_bed_reach(cfg)
     with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds"):
         Simulation(cfg, sc.build(cfg))

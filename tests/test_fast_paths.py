@@ -7,16 +7,21 @@ from tmps.simulation import Simulation
 from tmps.state import Kind
 
 
-def _run_dam_break(steps: int, **numerics):
+def _run_dam_break(steps: int, always_rebuild: bool = False, **numerics):
+    """The ci dam break after ``steps`` steps, by id; ``always_rebuild``: the neighbour list built
+    afresh at every check instead of when a particle moved skin/2."""
     sc = scene.load("dam_break")
     cfg = sc.config("ci", [{"numerics": numerics}])
     with Simulation(cfg, sc.build(cfg)) as sim:
+        if always_rebuild:
+            sim.refresh_neighbors = lambda force=False: Simulation.refresh_neighbors(sim, force=True)
         for _ in range(steps):
             sim.advance()
         a = sim.particles.to_numpy(("id", "x", "v", "p", "kind"))
         rows = sim.neighbors.total
+        builds = (sim.neighbors.builds, sim.neighbors.checks)
     order = np.argsort(a["id"])
-    return {k: v[order] for k, v in a.items()}, rows
+    return {k: v[order] for k, v in a.items()}, rows, builds
 
 
 def test_skipping_idle_walls_changes_nothing():
@@ -26,8 +31,8 @@ def test_skipping_idle_walls_changes_nothing():
     # parallel dot products (summed in another order when the rows differ): 1e-9 m, 1e-7 m/s and
     # 1e-7 of the peak pressure, a tenth of the solve's own tolerance (1e-6); a wall particle
     # wrongly held at p = 0 moves the pressure near it by percent
-    fast, rows_fast = _run_dam_break(80, skip_idle_walls=True)
-    plain, rows_plain = _run_dam_break(80, skip_idle_walls=False)
+    fast, rows_fast, _ = _run_dam_break(80, skip_idle_walls=True)
+    plain, rows_plain, _ = _run_dam_break(80, skip_idle_walls=False)
     assert rows_fast < 0.9 * rows_plain  # the case has idle walls to skip
     np.testing.assert_array_equal(fast["kind"], plain["kind"])
     np.testing.assert_allclose(fast["x"], plain["x"], rtol=0, atol=1e-9)
@@ -36,6 +41,22 @@ def test_skipping_idle_walls_changes_nothing():
     np.testing.assert_allclose(fast["p"], plain["p"], rtol=0, atol=1e-7 * pmax)
     walls = plain["kind"] == Kind.WALL
     assert (plain["p"][walls] > 0).any()  # the walls under the water carry pressure in both
+
+
+def test_verlet_list_changes_nothing():
+    # 80 steps of the ci dam break at Courant 0.4 with a 0.3 d skin (thinner than the step's 0.8 d
+    # relative move, so the list must be rebuilt inside the step, after the explicit move), against a
+    # list built afresh at every check: the Verlet list holds every pair within the kernels' radii,
+    # so the two agree to the round-off of sums taken in another order (the particles are sorted at
+    # other moments): the same bounds as above. A missed pair moves a pressure by percent.
+    verlet, _, (builds, checks) = _run_dam_break(80, courant=0.4, neighbor_skin=0.3)
+    every, _, (builds_every, _) = _run_dam_break(80, always_rebuild=True, courant=0.4, neighbor_skin=0.3)
+    assert builds_every == checks >= 3 * 80  # every check rebuilt (three or four a step)
+    assert builds < 0.5 * checks             # the skin saves builds even here
+    np.testing.assert_allclose(verlet["x"], every["x"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(verlet["v"], every["v"], rtol=0, atol=1e-7)
+    pmax = np.abs(every["p"]).max()
+    np.testing.assert_allclose(verlet["p"], every["p"], rtol=0, atol=1e-7 * pmax)
 
 
 def test_float32_matrix_solves_within_the_tolerance():

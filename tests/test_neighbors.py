@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tmps.neighbors import GRIDS, GridSpec, NeighborList
-from tmps.state import Kind
+from tmps.state import Kind, Particles
 
 from helpers import particles_from
 
@@ -79,35 +79,90 @@ def test_empty_cells_and_single_particle():
 
 def test_idle_walls_get_no_rows_and_the_rest_are_unchanged():
     # a floor of wall particles with water over its left half only: a wall particle with no water
-    # within r has no row; every other row is exactly the brute-force one (idle walls still appear
-    # as neighbours of the active walls, and no water row can contain them: none is within r)
+    # near has no row; every other row is exactly the brute-force one. "Near" is cell-based: the
+    # movers' cells and the 26 around each, then the (2 reach + 1)^3 cells around the wall's, so
+    # a wall with water within r + h (h = r / reach, the margin for a step's move) always has its
+    # row, and one with none within (reach + 2) h sqrt(3) (the farthest corner of that block) never
     d, r = 0.01, 0.035
+    reach, h = 2, 0.035 / 2
     ax = np.arange(40) * d
     floor = np.stack(np.meshgrid(ax, ax[:10], [0.0], indexing="ij"), -1).reshape(-1, 3)
     water = np.stack(np.meshgrid(ax[:15], ax[:10], d * np.arange(1, 4), indexing="ij"), -1).reshape(-1, 3)
     x = np.concatenate([floor, water])
     kind = np.concatenate([np.full(len(floor), Kind.WALL), np.full(len(water), Kind.FLUID)]).astype(np.int32)
     p = particles_from(x, kind)
-    grid = GRIDS["dense"](GridSpec((-0.05, -0.05, -0.05), (0.45, 0.15, 0.1), r, 2), len(x))
+    grid = GRIDS["dense"](GridSpec((-0.05, -0.05, -0.05), (0.45, 0.15, 0.1), r, reach), len(x))
     grid.bin(p)
     nl = NeighborList(len(x), 10)
     nl.build(grid, p, r, skip_idle=True)
     start, j = nl.to_csr(p.n)
     a = p.to_numpy(("id",))
-    xs = x[a["id"]]
     want = brute_pairs(x, r, np.zeros(len(x), bool))
-    near_water = np.array([np.min(np.linalg.norm(water - xi, axis=1)) < r for xi in x])
-    idle = (kind == Kind.WALL) & ~near_water
-    assert 100 < idle.sum() < len(floor) - 100  # the case has both kinds of wall particle
+    to_water = np.array([np.min(np.linalg.norm(water - xi, axis=1)) for xi in x])
+    empty = np.zeros(len(x), bool)
     for i in range(p.n):
         k = int(a["id"][i])
         got = {(k, int(a["id"][jj])) for jj in j[start[i]:start[i + 1]]}
-        if idle[k]:
-            assert got == set()
-        else:
+        empty[k] = not got
+        if got:
             assert got == {pr for pr in want if pr[0] == k}
-            if kind[k] == Kind.FLUID:  # water rows never hold an idle wall
-                assert not any(idle[q] for _, q in got)
-    assert np.allclose(xs, x[a["id"]])
+    walls = kind == Kind.WALL
+    assert not empty[~walls].any()                                    # water always has its row
+    assert not empty[walls & (to_water < r + h)].any()                # the margin
+    assert empty[walls & (to_water > (reach + 2) * h * np.sqrt(3))].all()
+    assert 100 < empty.sum() < len(floor) - 100  # the case has both kinds of wall particle
+    for i in range(p.n):  # water rows never hold a skipped wall
+        if kind[int(a["id"][i])] == Kind.FLUID:
+            assert not empty[a["id"][j[start[i]:start[i + 1]]]].any()
+    for obj in (nl, grid, p):
+        obj.destroy()
+
+
+def test_verlet_list_holds_every_pair_until_a_particle_moved_half_the_skin():
+    # a list of radius r + s, built once, still holds every pair now within r after each particle
+    # moved up to s/2 (two of them closed in by at most s), so refresh keeps it; one particle past
+    # s/2, or a particle appended, and refresh rebuilds to exactly the brute-force rows at r + s
+    rng = np.random.default_rng(11)
+    lo, hi, r, s = (0.0, 0.0, 0.0), (1.0, 0.6, 0.4), 0.06, 0.02
+    x = cloud(rng, lo, hi, 1200)
+    kind = np.full(len(x), Kind.FLUID, np.int32)
+    kind[::9] = Kind.DUMMY
+    p = Particles(len(x) + 1)  # one spare slot for the append below
+    p.load(x, kind)
+    grid = GRIDS["dense"](GridSpec(lo, hi, r + s, 2), len(x) + 1)
+    nl = NeighborList(len(x) + 1, 10)
+    nl.rebuild(grid, p, r + s)
+    assert nl.builds == 1
+
+    def rows():
+        a = p.to_numpy(("x", "id", "kind"))
+        start, j = nl.to_csr(p.n)
+        got = {(int(a["id"][i]), int(a["id"][jj])) for i in range(p.n) for jj in j[start[i]:start[i + 1]]}
+        return a, got
+
+    def move(step):
+        cap = p.dyn.x.to_numpy()
+        cap[: p.n] += step
+        p.dyn.x.from_numpy(cap)
+
+    a, _ = rows()
+    u = rng.normal(size=(p.n, 3))
+    move(0.499 * s * u / np.linalg.norm(u, axis=1, keepdims=True) * rng.uniform(0.5, 1.0, (p.n, 1)))
+    assert not nl.refresh(grid, p, r + s, None, s) and nl.builds == 1
+    a, got = rows()
+    want = brute_pairs(a["x"], r, a["kind"] == Kind.DUMMY)
+    want = {(int(a["id"][i]), int(a["id"][j])) for i, j in want}
+    assert want <= got  # every pair within r is still listed
+
+    step = np.zeros((p.n, 3))
+    step[p.n // 2, 0] = 0.51 * s  # one particle past half the skin
+    move(step)
+    assert nl.refresh(grid, p, r + s, None, s) and nl.builds == 2
+    a, got = rows()
+    want = brute_pairs(a["x"], r + s, a["kind"] == Kind.DUMMY)
+    assert got == {(int(a["id"][i]), int(a["id"][j])) for i, j in want}
+
+    p.append(np.array([[0.5, 0.3, 0.2]]), np.array([Kind.FLUID], np.int32), np.array([len(x)]))
+    assert nl.refresh(grid, p, r + s, None, s) and nl.builds == 3  # nothing moved, but the set changed
     for obj in (nl, grid, p):
         obj.destroy()

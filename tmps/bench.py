@@ -593,36 +593,36 @@ TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {
                       ("a/d 12, cg_tol 1e-2", {"cg_tol": 1e-2}),
                       ("a/d 12, cg_compression 1e-5", {"cg_compression": 1e-5}),
                       ("a/d 12, cg_compression 1e-4", {"cg_compression": 1e-4}),
-                      ("a/d 12, courant 0.3", {"courant": 0.3, "neighbor_skin": 0.6, "dt_max": 5e-3}),
-                      ("a/d 12, courant 0.4", {"courant": 0.4, "neighbor_skin": 0.8, "dt_max": 5e-3}),
+                      ("a/d 12, courant 0.3", {"courant": 0.3, "dt_max": 5e-3}),
+                      ("a/d 12, courant 0.4", {"courant": 0.4, "dt_max": 5e-3}),
                       ("a/d 12, re_lap 2.1", {"re_laplacian": 2.1}),
                       ("a/d 12, f32", {"precision": "f32"})]
 #: (label, overrides by section) of the peer tank in ``tmps bench tradeoff``: at the peer case's own
 #: spacing (10 mm, 54,000 water particles) the defaults, each setting that buys speed, and the
 #: faster sets that combine them; then coarser spacings, so that the plot also compares at equal error
-_QUICKER = {"courant": 0.4, "neighbor_skin": 0.8, "cg_tol": 1e-3}  # the accuracy-keeping speed-ups
-_FAST = {"numerics": {"courant": 0.4, "neighbor_skin": 0.8, "cg_tol": 1e-4, "re_laplacian": 2.1,
+_QUICKER = {"courant": 0.4, "cg_tol": 1e-3}  # the accuracy-keeping speed-ups
+_FAST = {"numerics": {"courant": 0.4, "cg_tol": 1e-4, "re_laplacian": 2.1,
                       "relaxation": 0.2}, "fluid": {"viscosity": 0.0}}
 #: the longer step, the short Laplacian and the compression stop, the rest at the defaults
-_LEAN = {"courant": 0.4, "neighbor_skin": 0.8, "re_laplacian": 2.1, "cg_compression": 1e-5}
+_LEAN = {"courant": 0.4, "re_laplacian": 2.1, "cg_compression": 1e-5}
 TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}}),
                  ("d 10 mm, cg_compression 1e-5", {"numerics": {"cg_compression": 1e-5}}),
                  ("d 10 mm, f32", {"numerics": {"precision": "f32"}}),
-                 ("d 10 mm, courant 0.4, skin 0.8, cg_tol 1e-3", {"numerics": _QUICKER}),
+                 ("d 10 mm, courant 0.4, cg_tol 1e-3", {"numerics": _QUICKER}),
                  ("d 10 mm, fast: courant 0.4, cg_tol 1e-4, re_lap 2.1, gamma 0.2, nu = 0", _FAST),
                  ("d 10 mm, fast with cg_compression 1e-5",
                   {**_FAST, "numerics": {**_FAST["numerics"], "cg_compression": 1e-5}}),
-                 ("d 10 mm, courant 0.4, skin 0.8, cg_compression 1e-5",
-                  {"numerics": {"courant": 0.4, "neighbor_skin": 0.8, "cg_compression": 1e-5}}),
+                 ("d 10 mm, courant 0.4, cg_compression 1e-5",
+                  {"numerics": {"courant": 0.4, "cg_compression": 1e-5}}),
                  ("d 10 mm, re_lap 2.1, cg_compression 1e-5",
                   {"numerics": {"re_laplacian": 2.1, "cg_compression": 1e-5}}),
-                 ("d 10 mm, lean: courant 0.4, skin 0.8, re_lap 2.1, cg_compression 1e-5", {"numerics": _LEAN}),
+                 ("d 10 mm, lean: courant 0.4, re_lap 2.1, cg_compression 1e-5", {"numerics": _LEAN}),
                  ("d 15 mm (defaults)", {"numerics": {"spacing": 0.015}}),
-                 ("d 15 mm, courant 0.4, skin 0.8, cg_tol 1e-3", {"numerics": {"spacing": 0.015, **_QUICKER}}),
+                 ("d 15 mm, courant 0.4, cg_tol 1e-3", {"numerics": {"spacing": 0.015, **_QUICKER}}),
                  ("d 15 mm, lean", {"numerics": {"spacing": 0.015, **_LEAN}}),
                  ("d 20 mm (defaults)", {"numerics": {"spacing": 0.02}}),
-                 ("d 20 mm, courant 0.4, skin 0.8, cg_tol 1e-3", {"numerics": {"spacing": 0.02, **_QUICKER}}),
+                 ("d 20 mm, courant 0.4, cg_tol 1e-3", {"numerics": {"spacing": 0.02, **_QUICKER}}),
                  ("d 20 mm, lean", {"numerics": {"spacing": 0.02, **_LEAN}}),
                  ("d 25 mm (defaults)", {"numerics": {"spacing": 0.025}})]
 #: the peer case's spacing and water particles (the speed issue's): rows at other spacings are drawn apart

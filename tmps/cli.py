@@ -66,8 +66,8 @@ def cmd_run(args) -> int:
     headline = summary.get("headline", "")
     print(f"{sc.name} {args.preset}: {info['t']:.4g} s simulated in {info['steps']} steps, "
           f"{info['wall_s']:.1f} s wall, {info['particles']['total']} particles "
-          f"({info['particle_steps_per_s']:.3g} particle-steps/s), mean CG {info['cg_iterations_mean']:.1f} it"
-          f"{'; ' + headline if headline else ''} -> {out}")
+          f"({info['particle_steps_per_s']:.3g} particle-steps/s), mean CG {info['cg_iterations_mean']:.1f} it, "
+          f"{info['neighbour_builds_per_step']:.2f} list builds a step{'; ' + headline if headline else ''} -> {out}")
     return 0
 
 

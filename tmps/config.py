@@ -48,9 +48,9 @@ class Numerics:
     re_density: float = param(2.1, "d", 1.5, 4.0,
                               doc="effective radius of number density and gradient, in spacings")
     re_laplacian: float = param(3.1, "d", 1.5, 4.0, doc="effective radius of the Laplacian, in spacings")
-    neighbor_skin: float = param(0.4, "d", 0.0, 2.0,
-                                 doc="extra neighbour-list radius covering the motion inside one step "
-                                 "(at least 2 x courant: two particles closing in)")
+    neighbor_skin: float = param(0.2, "d", 0.0, 2.0,
+                                 doc="extra neighbour-list radius: the Verlet list is rebuilt once a particle "
+                                 "moved half of it (any skin is exact; a thin one rebuilds more often)")
     grid: str = param("dense", choices=("dense", "sparse"),
                       doc="cell grid: dense counting sort (particles sorted by cell) or sparse pointer blocks")
     skip_idle_walls: bool = param(True, doc="no neighbour row for a wall particle with no water or gravel "
@@ -289,6 +289,7 @@ class Derived:
     lap_coef: float      # 2 D0 / (n0_lap lambda), 1/m^2
     r_list: float        # neighbour-list radius = max(re) + skin
     r_near: float        # its near part: max(re_density, contact, WALL_GUARD_REACH) + skin
+    skin: float          # the list's skin, m: rebuilt once a particle moved skin/2
     dt_visc: float       # viscous limit on dt (inf when nu = 0)
     dt_force: float      # body-force limit on dt
     gravity: tuple
@@ -318,6 +319,7 @@ def derive(cfg: Config) -> Derived:
         lap_coef=2.0 * 3 / (n0_lap * lam),
         r_list=(max(num.re_density, num.re_laplacian) + num.neighbor_skin) * d,
         r_near=(max(num.re_density, cfg.solid.contact_distance, WALL_GUARD_REACH) + num.neighbor_skin) * d,
+        skin=num.neighbor_skin * d,
         dt_visc=(num.viscous_number * d * d / nu) if nu > 0 else math.inf,
         dt_force=(num.force_number * math.sqrt(d / gmag)) if gmag > 0 else math.inf,
         gravity=tuple(g),
@@ -331,13 +333,6 @@ def check_consistency(cfg: Config) -> None:
         raise ConfigError(
             f"output.series_interval = {o.series_interval} s exceeds output.interval = {o.interval} s; "
             "series rows must be at least as frequent as particle files"
-        )
-    num = cfg.numerics
-    if num.neighbor_skin < 2.0 * num.courant * (1.0 - 1e-9):  # 1e-9: a skin of exactly 2 C passes
-        raise ConfigError(
-            f"numerics.neighbor_skin = {num.neighbor_skin:g} d is less than 2 x numerics.courant = "
-            f"{2.0 * num.courant:g} d: the list is built once a step, and in one step two particles close in by "
-            f"up to 2 C d; allowed neighbor_skin >= {2.0 * num.courant:g} (or courant <= {num.neighbor_skin / 2.0:g})"
         )
     from .io.bedmesh import FORMATS
 

@@ -91,7 +91,10 @@ class Inflow:
         Returns the number of water particles created."""
         p, d, spec = sim.particles, self.d, self.spec
         self.phase += self.u * dt
-        made = int(move_wall(p.n, p.dyn, p.info, self.lo, self.hi, spec.x_in, self.u * dt, self.u, d))
+        made, walled = (int(c) for c in move_wall(p.n, p.dyn, p.info, self.lo, self.hi, spec.x_in,
+                                                  self.u * dt, self.u, d))
+        if made or walled:
+            p.touch()  # a dummy that became wall (or water) needs a neighbour row
         if made:
             self.phase -= d
             pos, kind = spec.layer(spec.x_in - (spec.layers - 0.5) * d + self.phase, spec.layers - 1)
@@ -111,10 +114,12 @@ class Inflow:
 
 @ti.kernel
 def move_wall(n: ti.i32, dyn: ti.template(), info: ti.template(), lo: ti.types.vector(3, float),
-              hi: ti.types.vector(3, float), x_in: float, dx: float, u: float, d: float) -> ti.i32:
+              hi: ti.types.vector(3, float), x_in: float, dx: float, u: float, d: float) -> ti.types.vector(2, ti.i32):
     """The wall particles of the block (normal +x, inside [lo, hi]) move by dx; those past x_in turn
-    into water at velocity (u, 0, 0); the new front layer becomes wall particles. Returns the count turned."""
+    into water at velocity (u, 0, 0); the new front layer becomes wall particles. Returns the counts
+    (turned to water, dummies turned to wall)."""
     made = 0
+    walled = 0
     for i in range(n):
         k = info[i].kind
         x = dyn[i].x
@@ -126,9 +131,10 @@ def move_wall(n: ti.i32, dyn: ti.template(), info: ti.template(), lo: ti.types.v
                 info[i].kind = FLUID
                 info[i].normal = ti.Vector([0.0, 0.0, 0.0])
                 made += 1
-            elif x[0] > x_in - d:
+            elif x[0] > x_in - d and k == DUMMY:
                 info[i].kind = WALL
-    return made
+                walled += 1
+    return ti.Vector([made, walled])
 
 
 @ti.kernel

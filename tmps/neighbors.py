@@ -23,6 +23,16 @@ CSR rows ``start[i] .. start[i+1]-1`` of ``j``, built in one search pass;
 those within the shorter ``r_near`` (number density, gradient, contacts:
 re_n + skin) come first, up to ``near_end[i]``.
 The list grows (a new SNode tree) when it overflows.
+
+It is a Verlet list: :meth:`NeighborList.refresh` rebuilds it (sorting the
+particles first) only when some particle has moved more than skin/2 since
+the last build, or the particle set changed (``Particles.version``). Two
+particles that each moved at most skin/2 have closed in by at most the skin,
+so every pair now within ``r_list - skin`` (every kernel's radius) was within
+``r_list`` at the build and is in its row. The step asks twice: before the
+explicit stage and after its move, so the list is built where it is read and
+the skin need only cover the pressure correction's small move, not the
+step's C d.
 """
 
 
@@ -95,11 +105,15 @@ def _bin_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cell: ti.temp
         count[c] = 0
         movers[c] = 0
     for i in range(n):
-        c = linear(cell_of(dyn[i].x, lo, inv_h, dims), dims)
+        ci = cell_of(dyn[i].x, lo, inv_h, dims)
+        c = linear(ci, dims)
         cell[i] = c
         rank[i] = ti.atomic_add(count[c], 1)
-        if _moving(info[i].kind):
-            movers[c] += 1
+        if _moving(info[i].kind):  # its cell and the 26 around it (every writer writes 1: no atomics)
+            for ox, oy, oz in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
+                cc = ci + ti.Vector([ox, oy, oz])
+                if (cc >= 0).all() and (cc < dims).all():
+                    movers[linear(cc, dims)] = 1
 
 
 @ti.kernel
@@ -151,7 +165,12 @@ def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
 
 @ti.func
 def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
-    """A wall particle with no water or gravel in the cells around it (so none within r_list)."""
+    """A wall particle with no water or gravel within one cell of the cells around it (so none
+    within r_list + h: ``movers`` marks each mover's cell and the 26 around it). The margin h
+    (r_list / reach, at least a spacing) covers a step's move C d: the rows of a Verlet list
+    outlive their build, and the number density of a step's start (read by the solve after the
+    rebuild at x*) came from the earlier rows, so a wall idle there must stay beyond every
+    kernel's radius of every mover until x* at least."""
     idle = False
     if info[i].kind == WALL:
         idle = True
@@ -246,7 +265,7 @@ class DenseGrid:
         self.spec = spec
         fb = ti.FieldsBuilder()
         self.count = ti.field(ti.i32)
-        self.movers = ti.field(ti.i32)   # water and gravel particles per cell (idle-wall test)
+        self.movers = ti.field(ti.i32)   # 1: a water or gravel particle in this cell or one next to it
         self.start = ti.field(ti.i32)
         self.sums = ti.field(ti.i32)
         self.dest = ti.field(ti.i32)
@@ -264,7 +283,8 @@ class DenseGrid:
         _bin_dense(p.n, p.dyn, p.info, p.cell, p.rank, self.count, self.movers, self.spec.ncell, lo, inv_h, dims)
         exclusive_scan(self.count, self.spec.ncell, self.start, self.sums)
         _dest_dense(p.n, self.spec.ncell, p.cell, p.rank, self.start, self.order, self.dest)
-        reorder(p.n, p.dyn, p.info, p.dyn_sorted, p.info_sorted, self.dest)
+        reorder(p.n, p.dyn, p.info, p.dyn_sorted, p.info_sorted, p.nd, p.surface, p.nd_sorted,
+                p.surface_sorted, self.dest)
 
     def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
@@ -356,6 +376,21 @@ GRIDS = {"dense": DenseGrid, "sparse": SparseGrid}
 
 
 @ti.kernel
+def _moved(n: ti.i32, dyn: ti.template(), x_built: ti.template()) -> float:
+    """max_i |x_i - x_built_i|^2 over the live particles (walls too: an inflow and the bed move them)."""
+    worst = 0.0
+    for i in range(n):
+        ti.atomic_max(worst, (dyn[i].x - x_built[i]).norm_sqr())
+    return worst
+
+
+@ti.kernel
+def _mark_built(n: ti.i32, dyn: ti.template(), x_built: ti.template()):
+    for i in range(n):
+        x_built[i] = dyn[i].x
+
+
+@ti.kernel
 def _compact(n: ti.i32, count: ti.template(), near: ti.template(), start: ti.template(), pad: ti.template(),
              width: ti.i32, j: ti.template(), near_end: ti.template()):
     """Copy each padded row to its CSR slots, its near neighbours first: a stable partition by the
@@ -391,6 +426,10 @@ class NeighborList:
         self._alloc_slots(slots)
         self._alloc_pad(width)
         self.total = 0
+        self.version = -1   # Particles.version at the last build (-1: never built)
+        self.skip_idle = False  # whether that build skipped the idle wall particles
+        self.builds = 0     # builds so far (refresh and rebuild)
+        self.checks = 0     # refresh calls so far
 
     def _alloc_rows(self):
         fb = ti.FieldsBuilder()
@@ -442,6 +481,27 @@ class NeighborList:
         _compact(p.n, self.count, self.near, self.start, self.pad, self.width, self.j, self.near_end)
         self.total = total
         return total
+
+    def rebuild(self, grid, p, r_list: float, r_near: float | None = None, skip_idle: bool = False) -> int:
+        """Sort the particles by cell, build the rows and remember where each particle stood."""
+        grid.bin(p)
+        total = self.build(grid, p, r_list, r_near, skip_idle)
+        _mark_built(p.n, p.dyn, p.x_built)
+        self.version = p.version
+        self.skip_idle = bool(skip_idle)
+        self.builds += 1
+        return total
+
+    def refresh(self, grid, p, r_list: float, r_near: float | None, skin: float,
+                skip_idle: bool = False) -> bool:
+        """Rebuild (:meth:`rebuild`) only if the rows may miss a pair within ``r_list - skin``:
+        the particles changed since the build, or one of them moved more than ``skin / 2``.
+        Returns whether it rebuilt."""
+        self.checks += 1
+        if p.version == self.version and _moved(p.n, p.dyn, p.x_built) <= (0.5 * skin) ** 2:
+            return False
+        self.rebuild(grid, p, r_list, r_near, skip_idle)
+        return True
 
     def to_csr(self, n: int):
         start = self.start.to_numpy()[: n + 1]

@@ -96,6 +96,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         out.rewind(book["frames"], sim.t + eps)
         info["resumed_from"] = str(path)
     steps0, cg_total, last_ckpt_wall = sim.step, 0, time.perf_counter()
+    builds0 = sim.neighbors.builds
     status, bar = "interrupted", _progress(t_end, progress, sim.t)
 
     def save():
@@ -161,6 +162,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         done = sim.step - steps0
         info.update(status=status, wall_s=wall, steps=sim.step, steps_this_process=done, t=sim.t,
                     cg_iterations_mean=cg_total / max(1, done),
+                    neighbour_builds_per_step=(sim.neighbors.builds - builds0) / max(1, done),
                     particle_steps_per_s=sim.particles.n * done / max(wall, 1e-9))
         if sim.bed is not None:
             info["bed"] = bed_summary(sim.bed.to_numpy(), sim.derived.d)

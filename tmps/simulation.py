@@ -171,11 +171,22 @@ class Simulation:
             raise ConfigError("scene: two erodible particles share bed coordinates (bed_uv): the erodible "
                               "surface must be one layer of a lattice")
         bed = Bed(surf, len(layout.x), uv)  # layout particle k has id k
-        self.grid.bin(self.particles)
-        self.neighbors.build(self.grid, self.particles, self.derived.r_list, self.derived.r_near)
+        self.refresh_neighbors(force=True)
         bed.attach(self.particles, self.neighbors, self.cfg.abrasion.radius * d * (1 + 1e-9), d)
         bed.set_room(self.lo, self.hi, d)
         return bed
+
+    def refresh_neighbors(self, force: bool = False, skip_idle: bool = False) -> bool:
+        """Bring the neighbour list up to date (a Verlet list: rebuilt, the particles sorted by
+        cell first, only when one moved more than skin/2 since the last build or the particle set
+        changed). ``force``: rebuild now, idle wall particles given rows unless ``skip_idle`` (the
+        bed's columns and the placement check read wall rows). Returns whether it rebuilt."""
+        d, num = self.derived, self.cfg.numerics
+        if force:
+            self.neighbors.rebuild(self.grid, self.particles, d.r_list, d.r_near, skip_idle)
+            return True
+        return self.neighbors.refresh(self.grid, self.particles, d.r_list, d.r_near, d.skin,
+                                      num.skip_idle_walls)
 
     # ------------------------------------------------------------------ gravel
     @property
@@ -271,8 +282,7 @@ class Simulation:
     def check_placement(self) -> None:
         """Refuse gravel placed into a wall, another gravel or (closer than d/2) the water."""
         p, d = self.particles, self.derived.d
-        self.grid.bin(p)
-        self.neighbors.build(self.grid, p, self.derived.r_list, self.derived.r_near)
+        self.refresh_neighbors(force=True)
         bad, first, partner = (int(v) for v in bodies_mod.overlap(p.n, p.dyn, p.info, self.neighbors.start,
                                                                   self.neighbors.near_end, self.neighbors.j, d))
         if bad:
@@ -313,6 +323,23 @@ class Simulation:
             self.feeder.load(meta["feeder"])
         self.t, self.step, self.dt = float(meta["t"]), int(meta["step"]), float(meta["dt"])
         self.last = dict(meta["last"])
+        if meta.get("list_current") and state.get("x_built") is not None:
+            self._rebuild_as_built(state["x_built"], bool(meta["list_skip_idle"]))  # else the next refresh
+
+    def _rebuild_as_built(self, x_built, skip_idle: bool) -> None:
+        """Rebuild the neighbour rows a checkpoint's list held: searched at the positions of its build,
+        with the particles in the order of the sort then (the checkpoint's order), so a restarted run
+        rebuilds when and as the uninterrupted one does and repeats it bit for bit."""
+        p = self.particles
+        now = p.to_numpy(("id", "x"))
+        cap = np.zeros((p.capacity, 3), now["x"].dtype)
+        cap[: p.n] = x_built
+        p.dyn.x.from_numpy(cap)
+        self.refresh_neighbors(force=True, skip_idle=skip_idle)  # the stable sort keeps the order
+        ids = p.to_numpy(("id",))["id"]       # (and should it not, the positions follow by id)
+        by_id = np.argsort(now["id"])
+        cap[: p.n] = now["x"][by_id[np.searchsorted(now["id"][by_id], ids)]]
+        p.dyn.x.from_numpy(cap)
 
     def run_state(self) -> dict:
         """The host state a checkpoint needs besides the arrays: books, inflow phase, feeder."""

@@ -9,8 +9,16 @@ Layout (Genesis style):
   -1 otherwise) and rest ``offset`` from the body's centre in the body frame;
 - ``dyn_sorted`` / ``info_sorted`` — twins, so a reorder by cell is one
   struct assignment per particle and a copy back;
-- work arrays recomputed every step (number density, surface flag, PPE
-  vectors) that are never reordered.
+- work arrays recomputed every step (PPE vectors, scratch) that are never
+  reordered, except the number density and surface flag: the neighbour list
+  may be rebuilt (and the particles sorted) between the stage that computes
+  them and the solve that reads them, so a sort carries them along;
+- ``x_built``: each particle's position when the neighbour list was last
+  built (set right after the sort, so never reordered), for the Verlet test
+  of :meth:`tmps.neighbors.NeighborList.refresh`;
+- ``version``: a host counter bumped whenever the set or order of the
+  particles changes other than by that sort (load, append, compaction, a
+  kind change), so a list built before it is known to be stale.
 
 Every array has a fixed ``capacity`` and the simulation keeps a live count
 ``n``: particles ``0 .. n-1`` are live. The tree is built with a
@@ -74,10 +82,14 @@ class Particles:
         self.surface = ti.field(ti.i32)    # 1: free-surface particle (p = 0)
         self.acc = ti.Vector.field(3, float)  # explicit acceleration / pressure gradient scratch
         self.dv = ti.Vector.field(3, float)   # velocity change of the collision stage
+        self.nd_sorted = ti.field(float)   # sort twins of nd and surface
+        self.surface_sorted = ti.field(ti.i32)
+        self.x_built = ti.Vector.field(3, float)  # position at the last neighbour-list build
         self.cell = ti.field(ti.i32)       # cell of the particle at the last sort
         self.rank = ti.field(ti.i32)       # sort scratch: the slot it took in its cell's block (atomic order)
         place_soa(fb, self.capacity, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
-        place_soa(fb, self.capacity, self.nd, self.surface, self.acc, self.dv, self.cell, self.rank)
+        place_soa(fb, self.capacity, self.nd, self.surface, self.acc, self.dv, self.cell, self.rank,
+                  self.nd_sorted, self.surface_sorted, self.x_built)
         self.keep = ti.field(ti.i32)       # compaction: 1 keeps the particle
         self.slot = ti.field(ti.i32)       # compaction: exclusive scan of keep
         self.slot_sums = ti.field(ti.i32)
@@ -86,6 +98,12 @@ class Particles:
         fb.dense(ti.i, block_count(self.capacity) + 1).place(self.slot_sums)
         self._tree = fb.finalize()
         self.n = 0
+        self.version = 0
+
+    def touch(self) -> None:
+        """Record a change to the particle set or order (or a kind) that a neighbour list built
+        before it cannot see."""
+        self.version += 1
 
     # ------------------------------------------------------------------ host I/O
     def load(self, x: np.ndarray, kind: np.ndarray, v: np.ndarray | None = None,
@@ -114,6 +132,7 @@ class Particles:
         self.info.body.from_numpy(pad(np.full(m, -1) if body is None else body, (), np.int32))
         self.info.offset.from_numpy(pad(offset, (3,), fdt))
         self.n = m
+        self.touch()
 
     def append(self, x: np.ndarray, kind: np.ndarray, ids: np.ndarray, v: np.ndarray | None = None,
                normal: np.ndarray | None = None, body: np.ndarray | None = None,
@@ -132,6 +151,7 @@ class Particles:
                 np.ascontiguousarray(np.full(m, -1) if body is None else body, np.int32),
                 np.ascontiguousarray(z3 if offset is None else offset, np.float64), self.dyn, self.info)
         self.n += m
+        self.touch()
 
     def compact(self) -> int:
         """Drop the particles whose ``keep`` flag is 0, keeping the order of the rest; returns the
@@ -144,6 +164,7 @@ class Particles:
         if kept < n:
             _compact(n, self.keep, self.slot, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
             self.n = kept
+            self.touch()
         return n - kept
 
     def to_numpy(self, names=("x", "v", "p", "id", "kind", "normal", "nd")) -> dict[str, np.ndarray]:
@@ -198,11 +219,17 @@ def _compact(n: ti.i32, keep: ti.template(), slot: ti.template(), dyn: ti.templa
 
 @ti.kernel
 def reorder(n: ti.i32, dyn: ti.template(), info: ti.template(), dyn_sorted: ti.template(),
-            info_sorted: ti.template(), dest: ti.template()):
-    """Move particle i to slot dest[i] (one struct assignment each), then copy back."""
+            info_sorted: ti.template(), nd: ti.template(), surface: ti.template(), nd_sorted: ti.template(),
+            surface_sorted: ti.template(), dest: ti.template()):
+    """Move particle i to slot dest[i] (one struct assignment each, and its number density and
+    surface flag, which a rebuild inside the step must keep), then copy back."""
     for i in range(n):
         dyn_sorted[dest[i]] = dyn[i]
         info_sorted[dest[i]] = info[i]
+        nd_sorted[dest[i]] = nd[i]
+        surface_sorted[dest[i]] = surface[i]
     for i in range(n):
         dyn[i] = dyn_sorted[i]
         info[i] = info_sorted[i]
+        nd[i] = nd_sorted[i]
+        surface[i] = surface_sorted[i]

@@ -46,17 +46,20 @@ def advance(sim, timers: dict | None = None) -> dict:
     mark = _marker(timers)
 
     mixed = num.source == "mixed"
-    sim.grid.bin(p)                                                  # sort by cell (dense) / bin (sparse)
-    nl.build(sim.grid, p, d.r_list, d.r_near, num.skip_idle_walls)  # CSR rows, the near part first
+    sim.refresh_neighbors()                                          # Verlet list: rebuilt if one moved > skin/2
     mark("neighbours")
     if mixed:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n^k and surface (mixed source)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.j, d.re_lap,
                           nu * d.lap_coef, g, dt, p.acc)             # u* = u + dt(nu lap u + g); x* += dt u*
+    mark("explicit")
+    sim.refresh_neighbors()                                          # again at x*: the move was up to C d
+    mark("neighbours")
     if num.collision_distance > 0:
         ops.collision(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, num.collision_distance * d.d,
                       num.collision_restitution, ratio, dt, p.dv)    # K&O: close pairs stop approaching
+        sim.refresh_neighbors()                                      # its move too (rarely past skin/2)
     if not mixed:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n* and surface (density source)
@@ -69,6 +72,9 @@ def advance(sim, timers: dict | None = None) -> dict:
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                           ops.GRADIENT_FORMS[num.gradient], p.acc)  # grad p at x*
     ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho, ratio)           # u += -dt/rho_i grad p; x += dt u'
+    mark("correct")
+    sim.refresh_neighbors()                                          # and after that move, for the guard and gravel
+    mark("neighbours")
     ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.d,
                      num.collision_restitution)                      # no fluid particle behind a wall face
     mark("correct")

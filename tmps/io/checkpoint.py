@@ -5,7 +5,8 @@ particle array (position, velocity, pressure, id, kind, normal, body, rest
 offset) in the order the simulation holds them, every body array (state,
 properties, impact log), the bed's wear state when the scene has one, the clock (t, step, and the dt chosen for
 the next step), the output bookkeeping (frames written, next frame and
-series times) and the resolved config it was made with. Restoring it and
+series times), the neighbour list's build positions (``x_built``: the
+Verlet list is rebuilt from them, so it holds the rows it had) and the resolved config it was made with. Restoring it and
 stepping on reproduces the uninterrupted run bit for bit on the CPU (every
 sum there adds in a fixed order; the restart test asks the same bits), and
 up to the round-off of atomic sums on CUDA.
@@ -31,13 +32,15 @@ def save(run_dir, sim, bookkeeping: dict, keep: int) -> Path:
     """Write the state of ``sim`` plus the runner's ``bookkeeping``; prune to the newest ``keep``."""
     d = folder(run_dir)
     d.mkdir(parents=True, exist_ok=True)
-    arrays = sim.particles.to_numpy(ARRAYS)
+    arrays = sim.particles.to_numpy(ARRAYS + ("x_built",))
     bodies = {f"bodies_{k}": v for k, v in sim.bodies.to_numpy().items()}
     if sim.bed is not None:
         bodies.update({f"bed_{k}": v for k, v in sim.bed.to_numpy().items()})
     if sim.saltation is not None:
         bodies.update({f"salt_{k}": v for k, v in sim.saltation.to_numpy().items()})
     meta = {"t": sim.t, "step": sim.step, "dt": sim.dt, "last": sim.last, "n": sim.particles.n,
+            "list_current": sim.neighbors.version == sim.particles.version,
+            "list_skip_idle": sim.neighbors.skip_idle,
             "next_id": sim.next_id, "bodies": {"used": sim.bodies.used, "next_id": sim.bodies.next_id},
             "config": sim.cfg.to_dict(), **sim.run_state(), **bookkeeping}
     path = d / f"ckpt_{sim.step:09d}.npz"
@@ -59,6 +62,7 @@ def load(path) -> dict:
     """``{"meta": {...}, "x": ..., ...}`` from a checkpoint file."""
     with np.load(path) as z:
         out = {k: z[k] for k in ARRAYS}
+        out["x_built"] = z["x_built"] if "x_built" in z.files else None
         out["bodies"] = {k[len("bodies_"):]: z[k] for k in z.files if k.startswith("bodies_")}
         out["bed"] = {k[len("bed_"):]: z[k] for k in z.files if k.startswith("bed_")}
         out["saltation"] = {k[len("salt_"):]: z[k] for k in z.files if k.startswith("salt_")}

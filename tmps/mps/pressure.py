@@ -77,10 +77,15 @@ DOT_BLOCKS = 8192
 
 
 @ti.kernel
-def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), flag: ti.template()):
+def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), nb_start: ti.template(),
+                 flag: ti.template()):
+    """The unknowns: particles in the solve, not on the free surface, with a neighbour row. A wall
+    particle's surface flag may come from the rows of the step's start and the matrix from rows
+    rebuilt at x* (:meth:`tmps.neighbors.NeighborList.refresh`); one idle by then has no row, and
+    as an unknown it would be a row of its own the others' entries to it do not mirror."""
     for i in range(n):
         flag[i] = 0
-        if in_solve(info[i].kind) and surface[i] == 0:
+        if in_solve(info[i].kind) and surface[i] == 0 and nb_start[i + 1] > nb_start[i]:
             flag[i] = 1
 
 
@@ -432,7 +437,7 @@ class PressureSolver:
         """
         if self._scratch_tree is None or self.scratch < nl.total:
             self._alloc_scratch(max(nl.slots, 1))
-        _mark_solved(p.n, p.info, p.surface, self.flag)
+        _mark_solved(p.n, p.info, p.surface, nl.start, self.flag)
         exclusive_scan(self.flag, p.n, self.slot, self.ssums)
         self.rows = rows = int(self.slot[p.n])
         nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, nl.start, nl.j, self.flag,
