@@ -99,7 +99,11 @@ def _g(slope: float, g: float = 9.81) -> list:
     return [g * math.sin(th), 0.0, -g * math.cos(th)]
 
 
-DEFAULTS = {"physics": {"gravity": _g(0.05)}, "numerics": {"spacing": 0.02},
+# skin 0.4 d: the sinks, the inflow and the feeder change the particle set at most steps, so the
+# list is rebuilt at most steps' start anyway; a skin of 2 C d lets that list serve x* too (the ci
+# preset, one run each: 1.32 builds a step and 122.6 s against 1.96 and 131.9 s at the 0.2 d
+# default, the same Q and depth)
+DEFAULTS = {"physics": {"gravity": _g(0.05)}, "numerics": {"spacing": 0.02, "neighbor_skin": 0.4},
             "output": {"interval": 0.05, "series_interval": 0.01}, "checkpoint": {"interval": 0.5}}
 
 _CI = {"length": 1.5, "width": 0.3, "discharge": 0.5 * 0.3 / 0.9, "dip": 0.02, "dip_width": 0.2,
