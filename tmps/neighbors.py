@@ -29,10 +29,10 @@ particles first) only when some particle has moved more than skin/2 since
 the last build, or the particle set changed (``Particles.version``). Two
 particles that each moved at most skin/2 have closed in by at most the skin,
 so every pair now within ``r_list - skin`` (every kernel's radius) was within
-``r_list`` at the build and is in its row. The step asks twice: before the
-explicit stage and after its move, so the list is built where it is read and
-the skin need only cover the pressure correction's small move, not the
-step's C d.
+``r_list`` at the build and is in its row. The step asks before the explicit
+stage, after its move (x*), after the collision's move and after the pressure
+correction's, so the list is built where it is read and the skin need not
+cover the step's C d.
 """
 
 
