@@ -20,17 +20,21 @@ def brute_pairs(x, r, skip):
 
 
 def cloud(rng, lo, hi, n):
-    """Two dense clusters, a sprinkle, and particles exactly on / beyond the box edges."""
+    """Two dense clusters, a sprinkle, and particles exactly on / beyond the box edges, among them
+    two close pairs far outside the box (both of a pair binned into one boundary cell, whose
+    particles the trimmed columns must not judge by the cell's extent)."""
     lo, hi = np.asarray(lo), np.asarray(hi)
     a = rng.normal(lo + 0.25 * (hi - lo), 0.03, (n // 3, 3))
     b = rng.normal(lo + 0.75 * (hi - lo), 0.03, (n // 3, 3))
-    c = rng.uniform(lo, hi, (n - 2 * (n // 3) - 8, 3))
+    c = rng.uniform(lo, hi, (n - 2 * (n // 3) - 12, 3))
     corners = np.array([lo, hi, [lo[0], hi[1], lo[2]], [hi[0], lo[1], hi[2]],
-                        lo - 0.01, hi + 0.01, [lo[0], 0.5, hi[2]], [hi[0], 0.5, lo[2]]])
+                        lo - 0.01, hi + 0.01, [lo[0], 0.5, hi[2]], [hi[0], 0.5, lo[2]],
+                        lo - 0.2, lo - 0.2 + 0.02, hi + 0.3, hi + 0.3 - 0.03])
     return np.concatenate([a, b, c, corners])
 
 
-@pytest.mark.parametrize("grid_name,reach", [("dense", 1), ("dense", 2), ("sparse", 1), ("sparse", 2)])
+@pytest.mark.parametrize("grid_name,reach", [("dense", 1), ("dense", 2), ("dense", 3), ("sparse", 1),
+                                             ("sparse", 2)])
 def test_neighbor_list_equals_brute_force(grid_name, reach):
     rng = np.random.default_rng(7)
     lo, hi, r = (0.0, 0.0, 0.0), (1.0, 0.6, 0.4), 0.07

@@ -70,15 +70,25 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     v[:, 0] = np.sum(x * x, axis=1)
     p.dyn.v.from_numpy(v.astype(fdt))
     lap_coef = 2 * 3 / (n0 * lam * d * d)
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.j, re * d, lap_coef,
-                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc)
+    surface = p.surface.to_numpy()[: p.n]
+    p.nd.fill(-1.0)
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, lap_coef,
+                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re * d, n0, 0.97, p.nd, p.surface)
     lap = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(lap[interior, 0], 6.0, rtol=1e-9)
+    # the number density taken in the same pass (the mixed source's) is number_density's, surface
+    # flags included, for every particle of the block (the edges are free surface); the same sums
+    # in the same order, compiled in another kernel: equal to a few ulps (the compiler may contract
+    # the squared distance into fused multiply-adds differently; 1 ulp measured)
+    np.testing.assert_allclose(p.nd.to_numpy()[: p.n], nd, rtol=4e-16 * 8, atol=0)
+    np.testing.assert_array_equal(p.surface.to_numpy()[: p.n], surface)
+    assert 0 < surface.sum() < p.n
     # nu = 0 takes the inviscid path (no pair loop): the stage must still be u + dt g, then
     # x + dt u, exactly (to round-off), for every particle
     x0 = p.to_numpy(("x",))["x"]
     g, dt = np.array([0.5, -1.0, -9.81]), 0.01
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc)
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
+                          False, re * d, n0, 0.97, p.nd, p.surface)
     b = p.to_numpy(("x", "v"))
     np.testing.assert_allclose(b["v"], v + dt * g, rtol=0, atol=1e-12 * np.abs(v).max())
     np.testing.assert_allclose(b["x"], x0 + dt * (v + dt * g), rtol=0, atol=1e-12)

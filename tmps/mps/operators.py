@@ -75,10 +75,20 @@ def relative_density(kind, ratio):
     return r
 
 
+@ti.func
+def _density_sum(dyn, nb_j, xi, k0, k1, re_n):
+    """sum_j w(|r_ij|) over slots k0 .. k1-1 of a neighbour row (eq. 5, radius re_n)."""
+    s = 0.0
+    for k in range(k0, k1):
+        s += weight_sq((dyn[nb_j[k]].x - xi).norm_sqr(), re_n)
+    return s
+
+
 @ti.kernel
 def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                      nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3, dt: float,
-                      acc: ti.template()):
+                      nb_end: ti.template(), nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
+                      dt: float, acc: ti.template(), density: ti.template(), re_n: float, n0: float, beta: float,
+                      nd: ti.template(), surface: ti.template()):
     """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid and solid).
 
     ``visc_coef`` = nu * 2 D0 / (n0 lambda). Wall velocities (zero) enter the
@@ -86,21 +96,39 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
     skipped: a rigid body has no internal strain, and the MPS pair terms are
     not central, so they would exert a spurious internal torque. With nu = 0
     (``fluid.viscosity = 0``) the stage is gravity only and reads no neighbours.
+
+    With ``density`` the same pass over the rows also takes the number density n^k and the
+    free-surface flags of :func:`number_density` at the start positions (the mixed source reads
+    them there), adding each row's far part's zeros too when the Laplacian walks the whole row:
+    the same sums, one read of the rows instead of two.
     """
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         a = ti.Vector([0.0, 0.0, 0.0])
-        if moving(info[i].kind):
-            xi = dyn[i].x
+        ki = info[i].kind
+        s = 0.0
+        xi = dyn[i].x
+        if moving(ki):
             vi = dyn[i].v
             lap = ti.Vector([0.0, 0.0, 0.0])
             if visc_coef != 0.0:  # an inviscid run (nu = 0) skips the pair loop
                 for k in range(nb_start[i], nb_start[i + 1]):
                     j = nb_j[k]
+                    r2 = (dyn[j].x - xi).norm_sqr()
+                    if ti.static(density):
+                        s += weight_sq(r2, re_n)
                     if in_solve(info[j].kind) and not same_body(info, i, j):
-                        lap += (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
+                        lap += (dyn[j].v - vi) * weight_sq(r2, re_lap)
+            elif ti.static(density):
+                s = _density_sum(dyn, nb_j, xi, nb_start[i], nb_end[i], re_n)
             a = visc_coef * lap + ti.cast(g, float)
+        elif ti.static(density):
+            if in_solve(ki):
+                s = _density_sum(dyn, nb_j, xi, nb_start[i], nb_end[i], re_n)
         acc[i] = a
+        if ti.static(density):
+            nd[i] = s
+            surface[i] = ti.select(in_solve(ki) and s < beta * n0, 1, 0)
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         if moving(info[i].kind):
@@ -208,9 +236,7 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
         s = 0.0
         surf = 0
         if in_solve(info[i].kind):
-            xi = dyn[i].x
-            for k in range(nb_start[i], nb_end[i]):
-                s += weight_sq((dyn[nb_j[k]].x - xi).norm_sqr(), re_n)
+            s = _density_sum(dyn, nb_j, dyn[i].x, nb_start[i], nb_end[i], re_n)
             if s < beta * n0:
                 surf = 1
         nd[i] = s
