@@ -150,13 +150,16 @@ def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
 
     Branch-free: every candidate is written to the row's next slot and the slot advances by the
     within-r2 bit, so no branch depends on the distance (in a flow one candidate in two or three
-    is a neighbour, in no pattern the branch predictor learns). Measured by hand against a keep
-    that branched on r2 (the same rows built both ways, alternating, best of 9, one process,
-    with the trimmed columns of :func:`_row_columns`): 1.40-1.51x faster on the channel (``ci`` at
-    steps 0 and 300, ``paper`` at steps 0 and 20: 132 against 185 ms), 1.26-1.27x on the peer
-    tank's flow (steps 150 and 300 of the lean set), 0.82x on its first step, a regular lattice
-    where the branch predicts well. Alone (untrimmed columns) it was 1.27-1.32x on the channel,
-    1.21x and 0.78x on the peer tank; the trimming alone 1.03x and 0.91-0.95x."""
+    is a neighbour, in no pattern the branch predictor learns). Measured by hand against the
+    search before it (a keep that branched on r2, untrimmed columns; the same rows built both
+    ways, alternating, best of 9, one process), with the trimmed columns of :func:`_row_columns`:
+    1.17-1.25x on the channel's ``ci`` (steps 0 and 300) and 1.16-1.18x on its ``paper`` preset
+    (steps 0 and 20: 158 against 184 ms), 1.08-1.11x on the peer tank's flow (steps 150 and 300
+    of the lean set), 0.72x on its first step, a regular lattice where the branch predicts well.
+    Alone (untrimmed columns) it was 1.27-1.32x on the channel, 1.21x and 0.78x on the peer tank;
+    the trimming alone 1.03x and 0.91-0.95x. The columns unrolled (``ti.static``) ran 1.40-1.51x
+    and 1.26x, but took 9 s to compile against 3 s, for every simulation (its fields are its
+    own), which on the test suite's many small scenes came to 21 minutes against 7-12."""
     inside = ti.select(r2ij < r2, 1, 0)
     near = ti.select(r2ij < r2_near, 1, 0)
     if m < width:
@@ -210,34 +213,33 @@ def _row_columns(i, xi, ci, dyn, cells, lo, inv_h, dims, reach: ti.template(), p
     whose gap g_z has g_x^2 + g_y^2 + g_z^2 < r^2. A pair left out is farther than r, so the row
     holds the same neighbours in the same order; the walk covers 10.5 r^3 of candidates a row
     instead of the (2 reach + 1)^3 cells' 15.6 r^3 (reach 2; a Monte Carlo mean over positions
-    in a cell). The gaps are taken once a row, ``reach`` slabs each way on each axis."""
+    in a cell). The gaps are taken once a row, 2 reach + 1 slabs on each axis."""
     m = 0
     mn = 0
     h = 1.0 / inv_h
     lo_ = ti.cast(lo, float)
     w = ti.static(2 * reach + 1)
-    g2 = ti.Matrix.zero(float, 3, w)  # squared gap from xi to the slab of cells ci + o on each axis
+    g2 = ti.Matrix.zero(float, 3, w)  # squared gap from xi to the slab of cells ci + o - reach on each axis
     for ax in ti.static(range(3)):
         for o in ti.static(range(w)):
             gap = _gap(xi[ax], ci[ax] + o - reach, dims[ax], lo_[ax], h)
             g2[ax, o] = gap * gap
-    for ox in ti.static(range(w)):
-        for oy in ti.static(range(w)):
-            cx, cy = ci[0] + ox - reach, ci[1] + oy - reach
-            rest = r2 - g2[0, ox] - g2[1, oy]
-            if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1] and rest > 0.0:
-                z0 = ci[2]
-                z1 = ci[2]
-                for k in ti.static(range(1, reach + 1)):  # the slabs a sphere of r reaches here
-                    z0 -= ti.select(g2[2, reach - k] < rest, 1, 0)
-                    z1 += ti.select(g2[2, reach + k] < rest, 1, 0)
-                z0 = ti.max(z0, 0)
-                z1 = ti.min(z1, dims[2] - 1)
-                first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
-                last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
-                for j in range(first, last):
-                    if j != i:
-                        mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
+    for ox, oy in ti.ndrange(w, w):  # a loop, not unrolled: fast to compile
+        cx, cy = ci[0] + ox - reach, ci[1] + oy - reach
+        rest = r2 - g2[0, ox] - g2[1, oy]
+        if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1] and rest > 0.0:
+            z0 = ci[2]
+            z1 = ci[2]
+            for k in ti.static(range(1, reach + 1)):  # the slabs a sphere of r reaches here
+                z0 -= ti.select(g2[2, reach - k] < rest, 1, 0)
+                z1 += ti.select(g2[2, reach + k] < rest, 1, 0)
+            z0 = ti.max(z0, 0)
+            z1 = ti.min(z1, dims[2] - 1)
+            first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
+            last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
+            for j in range(first, last):
+                if j != i:
+                    mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
     return mn, m
 
 
