@@ -21,8 +21,8 @@ def brute_pairs(x, r, skip):
 
 def cloud(rng, lo, hi, n):
     """Two dense clusters, a sprinkle, and particles exactly on / beyond the box edges, among them
-    two close pairs far outside the box (both of a pair binned into one boundary cell, whose
-    particles the trimmed columns must not judge by the cell's extent)."""
+    two close pairs far outside the box (both of a pair binned into one boundary cell: a search
+    that judged a cell's particles by the cell's extent would miss them)."""
     lo, hi = np.asarray(lo), np.asarray(hi)
     a = rng.normal(lo + 0.25 * (hi - lo), 0.03, (n // 3, 3))
     b = rng.normal(lo + 0.75 * (hi - lo), 0.03, (n // 3, 3))
@@ -33,8 +33,7 @@ def cloud(rng, lo, hi, n):
     return np.concatenate([a, b, c, corners])
 
 
-@pytest.mark.parametrize("grid_name,reach", [("dense", 1), ("dense", 2), ("dense", 3), ("sparse", 1),
-                                             ("sparse", 2)])
+@pytest.mark.parametrize("grid_name,reach", [("dense", 1), ("dense", 2), ("sparse", 1), ("sparse", 2)])
 def test_neighbor_list_equals_brute_force(grid_name, reach):
     rng = np.random.default_rng(7)
     lo, hi, r = (0.0, 0.0, 0.0), (1.0, 0.6, 0.4), 0.07

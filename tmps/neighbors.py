@@ -12,9 +12,8 @@ Two grids with one interface (``bin(particles)`` then ``build_list``):
 Cells are of size ``h = r_list / reach``, so all neighbours within ``r_list``
 lie in the ``(2 reach + 1)^3`` cells around a particle's own (the simulation
 uses reach 2 on the dense grid: 42 % fewer candidates than 27 cells of
-r_list, and trims each column to the slabs a sphere of r_list reaches). A
-particle outside the grid's box is binned into the nearest boundary cell
-(the stability guard reports it).
+r_list). A particle outside the grid's box is binned into the nearest
+boundary cell (the stability guard reports it).
 
 :class:`NeighborList` stores, for every live particle except dummies (which
 only count toward their neighbours' density) and, on request, idle wall
@@ -144,28 +143,23 @@ def _dest_dense(n: ti.i32, ncell: ti.i32, cell: ti.template(), rank: ti.template
 
 @ti.func
 def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
-    """Store candidate j of a row in the order found, tagged ``2 j + near`` (near: within
-    sqrt(r2_near)), while the row fits its padding, and keep it (advance the row) only if it is
-    within sqrt(r2); returns the row's new (near, total) counts. :func:`_compact` sorts near first.
+    """Store neighbour j of a row in the order found, tagged ``2 j + near`` (near: within
+    sqrt(r2_near)), while the row fits its padding; returns the row's new (near, total) counts.
+    The tag is branch-free: only "within r2 or not" is a branch (as a second unpredictable
+    branch the near/far test took a count-only probe of the peer tank's rows from 46 to 59 ms;
+    in the whole search the gain was within machine noise); :func:`_compact` sorts near first.
 
-    Branch-free: every candidate is written to the row's next slot and the slot advances by the
-    within-r2 bit, so no branch depends on the distance (in a flow one candidate in two or three
-    is a neighbour, in no pattern the branch predictor learns). Measured by hand against the
-    search before it (a keep that branched on r2, untrimmed columns; the same rows built both
-    ways, alternating, best of 9, one process), with the trimmed columns of :func:`_row_columns`:
-    1.17-1.25x on the channel's ``ci`` (steps 0 and 300) and 1.16-1.18x on its ``paper`` preset
-    (steps 0 and 20: 158 against 184 ms), 1.08-1.11x on the peer tank's flow (steps 150 and 300
-    of the lean set), 0.72x on its first step, a regular lattice where the branch predicts well.
-    Alone (untrimmed columns) it was 1.27-1.32x on the channel, 1.21x and 0.78x on the peer tank;
-    the trimming alone 1.03x and 0.91-0.95x. The columns unrolled (``ti.static``) ran 1.40-1.51x
-    and 1.26x, but took 9 s to compile against 3 s, for every simulation (its fields are its
-    own), which on the test suite's many small scenes came to 21 minutes against 7-12."""
-    inside = ti.select(r2ij < r2, 1, 0)
-    near = ti.select(r2ij < r2_near, 1, 0)
-    if m < width:
-        pad[base + m] = 2 * j + near
-    mn += near & inside
-    m += inside
+    A keep with no branch at all (every candidate written to the next slot, the slot advanced by
+    the within-r2 bit) was tried and measured by hand (same lists built both ways, alternating,
+    in one process): 1.0-1.24x on the peer tank's flow and the channel's paper preset, but
+    0.85-0.91x on the regular lattices of ``tmps bench grid`` (and of every scene's first step),
+    where this branch predicts well; a few per cent of a step at best, not uniform, so not taken."""
+    if r2ij < r2:
+        near = ti.select(r2ij < r2_near, 1, 0)
+        if m < width:
+            pad[base + m] = 2 * j + near
+        mn += near
+        m += 1
     return mn, m
 
 
@@ -189,52 +183,16 @@ def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
 
 
 @ti.func
-def _gap(x, c, dim, lo, h):
-    """Distance along one axis from coordinate ``x`` to cell ``c``'s slab ``[lo + c h, lo + (c+1) h]``,
-    widened by h/64 each way against round-off in the binning (float32 runs included); a boundary
-    slab is open outward, since :func:`cell_of` bins a particle outside the box into it."""
-    pad = h / 64.0
-    a = lo + c * h - pad
-    b = a + h + 2.0 * pad
-    g = 0.0
-    if c > 0 and x < a:
-        g = a - x
-    if c < dim - 1 and x > b:
-        g = x - b
-    return g
-
-
-@ti.func
-def _row_columns(i, xi, ci, dyn, cells, lo, inv_h, dims, reach: ti.template(), pad, base, width, r2, r2_near):
-    """Row i on the dense grid: particles are sorted by cell with z fastest, so the cells of one
-    (x, y) column are one contiguous slot range. Each column is trimmed to what a sphere of
-    radius r = sqrt(r2) around xi reaches: with g_x, g_y the gaps from xi to the column's slabs
-    (:func:`_gap`), the column is skipped when g_x^2 + g_y^2 >= r^2, and its z slabs are those
-    whose gap g_z has g_x^2 + g_y^2 + g_z^2 < r^2. A pair left out is farther than r, so the row
-    holds the same neighbours in the same order; the walk covers 10.5 r^3 of candidates a row
-    instead of the (2 reach + 1)^3 cells' 15.6 r^3 (reach 2; a Monte Carlo mean over positions
-    in a cell). The gaps are taken once a row, 2 reach + 1 slabs on each axis."""
+def _row_columns(i, xi, ci, dyn, cells, dims, reach: ti.template(), pad, base, width, r2, r2_near):
+    """Row i on the dense grid: particles are sorted by cell with z fastest, so the
+    ``2 reach + 1`` cells of one (x, y) column are one contiguous slot range."""
     m = 0
     mn = 0
-    h = 1.0 / inv_h
-    lo_ = ti.cast(lo, float)
-    w = ti.static(2 * reach + 1)
-    g2 = ti.Matrix.zero(float, 3, w)  # squared gap from xi to the slab of cells ci + o - reach on each axis
-    for ax in ti.static(range(3)):
-        for o in ti.static(range(w)):
-            gap = _gap(xi[ax], ci[ax] + o - reach, dims[ax], lo_[ax], h)
-            g2[ax, o] = gap * gap
-    for ox, oy in ti.ndrange(w, w):  # a loop, not unrolled: fast to compile
-        cx, cy = ci[0] + ox - reach, ci[1] + oy - reach
-        rest = r2 - g2[0, ox] - g2[1, oy]
-        if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1] and rest > 0.0:
-            z0 = ci[2]
-            z1 = ci[2]
-            for k in ti.static(range(1, reach + 1)):  # the slabs a sphere of r reaches here
-                z0 -= ti.select(g2[2, reach - k] < rest, 1, 0)
-                z1 += ti.select(g2[2, reach + k] < rest, 1, 0)
-            z0 = ti.max(z0, 0)
-            z1 = ti.min(z1, dims[2] - 1)
+    z0 = ti.max(ci[2] - reach, 0)
+    z1 = ti.min(ci[2] + reach, dims[2] - 1)
+    for ox, oy in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):  # serial: small code
+        cx, cy = ci[0] + ox, ci[1] + oy
+        if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
             first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
             last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
             for j in range(first, last):
@@ -287,7 +245,7 @@ def _pairs(dense: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.templat
                 skip = _idle_wall(info, movers, i, ci, dims, reach)
         if not skip:
             if ti.static(dense):
-                mn, m = _row_columns(i, xi, ci, dyn, cells, lo, inv_h, dims, reach, pad, base, width, r2, r2_near)
+                mn, m = _row_columns(i, xi, ci, dyn, cells, dims, reach, pad, base, width, r2, r2_near)
             else:
                 mn, m = _row_lists(i, xi, ci, dyn, cells, dims, reach, pad, base, width, r2, r2_near)
         nb_count[i] = m
