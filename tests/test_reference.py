@@ -96,6 +96,40 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
         obj.destroy()
 
 
+def test_fused_density_with_the_longer_laplacian_row():
+    # the default set: the Laplacian's rows reach 3.1 d, the number density's near part 2.1 d
+    # (slots start .. near_end-1). The fused pass must sum the near part only and still give
+    # number_density's n, n0 inside (to round-off), and the Laplacian of |x|^2 = 6 at 3.1 d.
+    re_n, re_lap, d, m = 2.1, 3.1, 0.01, 11
+    n0, _ = lattice_reference(re_n)
+    n0_lap, lam = lattice_reference(re_lap)
+    x = lattice_block(m, d)
+    p = particles_from(x)
+    grid = DenseGrid(GridSpec(x.min(0) - 4 * d, x.max(0) + 4 * d, re_lap * d * 1.01), len(x))
+    grid.bin(p)
+    nl = NeighborList(len(x), 200 * len(x))
+    nl.build(grid, p, re_lap * d * 1.01, re_n * d * 1.01)
+    a = p.to_numpy(("x",))["x"]
+    interior = np.all(np.abs(a) < (m - 1) / 2 * d - re_lap * d, axis=1)
+    assert interior.sum() == 27  # the 3^3 particles whose whole 3.1 d sphere is lattice
+    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re_n * d, n0, 0.97, p.nd, p.surface)
+    nd, surface = p.nd.to_numpy()[: p.n], p.surface.to_numpy()[: p.n]
+    np.testing.assert_allclose(nd[interior], n0, rtol=1e-10)
+    v = np.zeros_like(a)
+    v[:, 0] = np.sum(a * a, axis=1)
+    p.dyn.v.from_numpy(v.astype(a.dtype))
+    p.nd.fill(-1.0)
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re_lap * d, 6 / (n0_lap * lam * d * d),
+                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re_n * d, n0, 0.97, p.nd, p.surface)
+    np.testing.assert_allclose(p.acc.to_numpy()[: p.n][interior, 0], 6.0, rtol=1e-9)
+    # the same sums as number_density's over the same slots: a few ulps (see above)
+    np.testing.assert_allclose(p.nd.to_numpy()[: p.n], nd, rtol=4e-16 * 8, atol=0)
+    np.testing.assert_array_equal(p.surface.to_numpy()[: p.n], surface)
+    assert 0 < surface.sum() < p.n
+    for obj in (nl, grid, p):
+        obj.destroy()
+
+
 @pytest.mark.parametrize("form", sorted(ops.GRADIENT_FORMS))
 def test_pressure_gradient_matches_brute_force_off_lattice(form):
     # off the lattice (jittered by up to 0.2 d) the sum of r_ij / r^2 w_ij over a row is not

@@ -84,6 +84,12 @@ def _density_sum(dyn, nb_j, xi, k0, k1, re_n):
     return s
 
 
+@ti.func
+def _surface_flag(kind, nd_i, beta, n0):
+    """1 where particle i is on the free surface, n_i < beta n0 (a kind in the solve), else 0."""
+    return ti.select(in_solve(kind) and nd_i < beta * n0, 1, 0)
+
+
 @ti.kernel
 def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
                       nb_end: ti.template(), nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
@@ -99,8 +105,10 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
 
     With ``density`` the same pass over the rows also takes the number density n^k and the
     free-surface flags of :func:`number_density` at the start positions (the mixed source reads
-    them there), adding each row's far part's zeros too when the Laplacian walks the whole row:
-    the same sums, one read of the rows instead of two.
+    them there): the same sums over the same near part of each row (slots before ``nb_end``),
+    one read of the rows instead of two; the Laplacian's far part (its 3.1 d default) follows
+    in a loop of its own, so no entry pays a branch for the density. Peer tank, step 60, best
+    of 40 against the two kernels: 1.10x with the 2.1 d Laplacian, 0.98x with 3.1 d.
     """
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
@@ -112,13 +120,19 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
             vi = dyn[i].v
             lap = ti.Vector([0.0, 0.0, 0.0])
             if visc_coef != 0.0:  # an inviscid run (nu = 0) skips the pair loop
-                for k in range(nb_start[i], nb_start[i + 1]):
-                    j = nb_j[k]
-                    r2 = (dyn[j].x - xi).norm_sqr()
-                    if ti.static(density):
+                k_far = nb_start[i]
+                if ti.static(density):  # the near part: both sums; the far part lies beyond re_n
+                    k_far = nb_end[i]
+                    for k in range(nb_start[i], k_far):
+                        j = nb_j[k]
+                        r2 = (dyn[j].x - xi).norm_sqr()
                         s += weight_sq(r2, re_n)
+                        if in_solve(info[j].kind) and not same_body(info, i, j):
+                            lap += (dyn[j].v - vi) * weight_sq(r2, re_lap)
+                for k in range(k_far, nb_start[i + 1]):
+                    j = nb_j[k]
                     if in_solve(info[j].kind) and not same_body(info, i, j):
-                        lap += (dyn[j].v - vi) * weight_sq(r2, re_lap)
+                        lap += (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
             elif ti.static(density):
                 s = _density_sum(dyn, nb_j, xi, nb_start[i], nb_end[i], re_n)
             a = visc_coef * lap + ti.cast(g, float)
@@ -128,7 +142,7 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
         acc[i] = a
         if ti.static(density):
             nd[i] = s
-            surface[i] = ti.select(in_solve(ki) and s < beta * n0, 1, 0)
+            surface[i] = _surface_flag(ki, s, beta, n0)
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         if moving(info[i].kind):
@@ -234,13 +248,11 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         s = 0.0
-        surf = 0
-        if in_solve(info[i].kind):
+        ki = info[i].kind
+        if in_solve(ki):
             s = _density_sum(dyn, nb_j, dyn[i].x, nb_start[i], nb_end[i], re_n)
-            if s < beta * n0:
-                surf = 1
         nd[i] = s
-        surface[i] = surf
+        surface[i] = _surface_flag(ki, s, beta, n0)
 
 
 @ti.kernel
