@@ -170,7 +170,10 @@ def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
     (r_list / reach, at least a spacing) covers a step's move C d: the rows of a Verlet list
     outlive their build, and the number density of a step's start (read by the solve after the
     rebuild at x*) came from the earlier rows, so a wall idle there must stay beyond every
-    kernel's radius of every mover until x* at least."""
+    kernel's radius of every mover until x* at least.
+
+    The look stops at the first mover found (the same answer): the pair kernel on the lean peer
+    tank at step 60, best of 12, three runs each, alternating: 74.6-80.9 against 82.4-89.7 ms."""
     idle = False
     if info[i].kind == WALL:
         idle = True
@@ -179,6 +182,7 @@ def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
             if (c >= 0).all() and (c < dims).all():
                 if movers[linear(c, dims)] > 0:
                     idle = False
+                    break  # one mover decides it
     return idle
 
 
