@@ -1,9 +1,9 @@
 """Test session setup: Taichi on the CPU backend, float64, initialised once."""
 
 import os
-from pathlib import Path
 
 import pytest
+from taichi.lang import impl
 
 from tmps import backend
 
@@ -15,8 +15,8 @@ def pytest_configure(config):
     if worker and "TI_OFFLINE_CACHE_FILE_PATH" not in os.environ:
         # one offline cache a worker: two processes writing one cache contend for its lock,
         # and the loser's kernels are not saved (Taichi warns "Lock ... failed" at exit)
-        base = Path.home() / ".cache" / "taichi"
-        os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = str(base / f"ticache-{worker}")
+        default = impl.default_cfg().offline_cache_file_path  # Taichi's own, before ti.init
+        os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = f"{default.rstrip('/')}-{worker}"
     backend.init("cpu", PRECISION)
 
 

@@ -35,14 +35,16 @@ def test_reference_values_re21():
                                  + 8 * (2.1 / math.sqrt(3) - 1) * 3 + 6 * 0.05 * 4) / n0, rel=1e-12)
 
 
-def _interior_setup(re=2.1, m=9, d=0.01):
+def _interior_setup(re=2.1, m=9, d=0.01, re_near=None):
+    """A lattice block and its rows within re (a near part within ``re_near``, default re);
+    interior: the particles whose whole re sphere is lattice."""
     x = lattice_block(m, d)
     p = particles_from(x)
     spec = GridSpec(x.min(0) - 3 * d, x.max(0) + 3 * d, re * d * 1.01)
     grid = DenseGrid(spec, len(x))
     grid.bin(p)
     nl = NeighborList(len(x), 100 * len(x))
-    nl.build(grid, p, re * d * 1.01)
+    nl.build(grid, p, re * d * 1.01, None if re_near is None else re_near * d * 1.01)
     a = p.to_numpy(("x",))
     interior = np.all(np.abs(a["x"]) < (m - 1) / 2 * d - re * d, axis=1)
     return p, grid, nl, interior
@@ -103,14 +105,8 @@ def test_fused_density_with_the_longer_laplacian_row():
     re_n, re_lap, d, m = 2.1, 3.1, 0.01, 11
     n0, _ = lattice_reference(re_n)
     n0_lap, lam = lattice_reference(re_lap)
-    x = lattice_block(m, d)
-    p = particles_from(x)
-    grid = DenseGrid(GridSpec(x.min(0) - 4 * d, x.max(0) + 4 * d, re_lap * d * 1.01), len(x))
-    grid.bin(p)
-    nl = NeighborList(len(x), 200 * len(x))
-    nl.build(grid, p, re_lap * d * 1.01, re_n * d * 1.01)
+    p, grid, nl, interior = _interior_setup(re_lap, m, d, re_near=re_n)
     a = p.to_numpy(("x",))["x"]
-    interior = np.all(np.abs(a) < (m - 1) / 2 * d - re_lap * d, axis=1)
     assert interior.sum() == 27  # the 3^3 particles whose whole 3.1 d sphere is lattice
     ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re_n * d, n0, 0.97, p.nd, p.surface)
     nd, surface = p.nd.to_numpy()[: p.n], p.surface.to_numpy()[: p.n]
