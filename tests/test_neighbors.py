@@ -114,6 +114,11 @@ def test_idle_walls_get_no_rows_and_the_rest_are_unchanged():
     assert not empty[walls & (to_water < r + h)].any()                # the margin
     assert empty[walls & (to_water > (reach + 2) * h * np.sqrt(3))].all()
     assert 100 < empty.sum() < len(floor) - 100  # the case has both kinds of wall particle
+    # exactly the cell rule: idle iff no water in the cells within reach + 1 (Chebyshev) of the
+    # wall's own (every floor wall has floor neighbours within r, so "no row" is "idle" here)
+    cells = np.clip(np.floor((x - grid.spec.lo) / grid.spec.h).astype(int), 0, grid.spec.dims - 1)
+    gap = np.abs(cells[:, None, :] - cells[None, kind == Kind.FLUID, :]).max(-1).min(1)
+    np.testing.assert_array_equal(empty[walls], gap[walls] > reach + 1)
     for i in range(p.n):  # water rows never hold a skipped wall
         if kind[int(a["id"][i])] == Kind.FLUID:
             assert not empty[a["id"][j[start[i]:start[i + 1]]]].any()

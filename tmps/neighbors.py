@@ -100,20 +100,23 @@ def _moving(kind):
 @ti.kernel
 def _bin_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cell: ti.template(), rank: ti.template(),
                count: ti.template(), movers: ti.template(), ncell: ti.i32, lo: f64x3, inv_h: float,
-               dims: ivec3):
+               dims: ivec3, reach: ti.template()):
+    """Each particle's cell and its rank in it; ``movers`` marks, for each water or gravel
+    particle, the cells of its own (x, y) column within ``reach + 1`` of its own (contiguous
+    slots; every writer writes 1: no atomics), the z part of the box that :func:`_idle_wall`
+    looks through."""
     for c in range(ncell):
         count[c] = 0
-        movers[c] = 0
+        movers[c] = ti.i8(0)
     for i in range(n):
         ci = cell_of(dyn[i].x, lo, inv_h, dims)
         c = linear(ci, dims)
         cell[i] = c
         rank[i] = ti.atomic_add(count[c], 1)
-        if _moving(info[i].kind):  # its cell and the 26 around it (every writer writes 1: no atomics)
-            for ox, oy, oz in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
-                cc = ci + ti.Vector([ox, oy, oz])
-                if (cc >= 0).all() and (cc < dims).all():
-                    movers[linear(cc, dims)] = 1
+        if _moving(info[i].kind):
+            for oz in ti.static(range(-reach - 1, reach + 2)):
+                if ci[2] + oz >= 0 and ci[2] + oz < dims[2]:
+                    movers[c + oz] = ti.i8(1)
 
 
 @ti.kernel
@@ -166,21 +169,24 @@ def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
 @ti.func
 def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
     """A wall particle with no water or gravel within one cell of the cells around it (so none
-    within r_list + h: ``movers`` marks each mover's cell and the 26 around it). The margin h
+    within r_list + h), that is, none in the cells within ``reach + 1`` of its own (Chebyshev):
+    :func:`_bin_dense` marks each mover's column that far in z, so this looks at the wall's own
+    z in the ``(2 reach + 3)^2`` columns around it, stopping at the first mark. The margin h
     (r_list / reach, at least a spacing) covers a step's move C d: the rows of a Verlet list
     outlive their build, and the number density of a step's start (read by the solve after the
     rebuild at x*) came from the earlier rows, so a wall idle there must stay beyond every
     kernel's radius of every mover until x* at least.
 
-    The look stops at the first mover found (the same answer): the pair kernel on the lean peer
-    tank at step 60, best of 12, three runs each, alternating: 74.6-80.9 against 82.4-89.7 ms."""
+    Until 2026-12-17 each mover marked the 27 cells around its own and each wall looked through
+    the 125 around its own: on the lean peer tank at step 60 that look took 23.7 ms of the pair
+    kernel's 76 (28,532 idle walls, each reading all 125)."""
     idle = False
     if info[i].kind == WALL:
         idle = True
-        for ox, oy, oz in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, reach + 1)):
-            c = ci + ti.Vector([ox, oy, oz])
-            if (c >= 0).all() and (c < dims).all():
-                if movers[linear(c, dims)] > 0:
+        for ox, oy in ti.ndrange((-reach - 1, reach + 2), (-reach - 1, reach + 2)):
+            cx, cy = ci[0] + ox, ci[1] + oy
+            if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
+                if movers[linear(ti.Vector([cx, cy, ci[2]]), dims)] != 0:
                     idle = False
                     break  # one mover decides it
     return idle
@@ -269,7 +275,7 @@ class DenseGrid:
         self.spec = spec
         fb = ti.FieldsBuilder()
         self.count = ti.field(ti.i32)
-        self.movers = ti.field(ti.i32)   # 1: a water or gravel particle in this cell or one next to it
+        self.movers = ti.field(ti.i8)    # 1: a water or gravel particle within reach + 1 cells in z
         self.start = ti.field(ti.i32)
         self.sums = ti.field(ti.i32)
         self.dest = ti.field(ti.i32)
@@ -284,7 +290,8 @@ class DenseGrid:
 
     def bin(self, p) -> None:
         lo, inv_h, dims = self.spec.args()
-        _bin_dense(p.n, p.dyn, p.info, p.cell, p.rank, self.count, self.movers, self.spec.ncell, lo, inv_h, dims)
+        _bin_dense(p.n, p.dyn, p.info, p.cell, p.rank, self.count, self.movers, self.spec.ncell, lo, inv_h, dims,
+                   self.spec.reach)
         exclusive_scan(self.count, self.spec.ncell, self.start, self.sums)
         _dest_dense(p.n, self.spec.ncell, p.cell, p.rank, self.start, self.order, self.dest)
         reorder(p.n, p.dyn, p.info, p.dyn_sorted, p.info_sorted, p.nd, p.surface, p.nd_sorted,
