@@ -161,3 +161,60 @@ def test_pressure_gradient_matches_brute_force_off_lattice(form):
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
     for obj in (nl, grid, p):
         obj.destroy()
+
+
+def test_collision_reverses_closing_pairs_and_conserves_momentum():
+    # K&O collision (restitution e, distance 0.5 d) on isolated pairs, 10 d apart: a closing pair
+    # within 0.5 d leaves with -e times its normal closing speed, its momentum (masses 1 and
+    # rho_s/rho_l) and tangential velocities unchanged; against a wall the fluid particle takes
+    # it all; a receding pair, or one closing from 0.8 d, is untouched. Exact to round-off.
+    from tmps.state import Kind
+
+    d, e, ratio, dt = 0.01, 0.2, 2.65, 1e-3
+    F, W, S = Kind.FLUID, Kind.WALL, Kind.SOLID
+    n = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])  # a pair's axis, off the grid's
+    t = np.cross(n, [0.0, 0.0, 1.0])
+    t /= np.linalg.norm(t)
+    cases = [  # (kinds, separation / d, velocity of the first, of the second)
+        ((F, F), 0.3, 1.5 * n + 0.4 * t, -0.5 * n - 0.2 * t),    # closing: collides
+        ((F, F), 0.3, -1.0 * n, 1.0 * n),                       # receding
+        ((F, F), 0.8, 2.0 * n, -2.0 * n),                       # closing, but beyond 0.5 d
+        ((F, W), 0.3, 1.2 * n + 0.3 * t, 0.0 * n),              # into a wall
+        ((F, S), 0.3, 0.9 * n, -0.6 * n + 0.5 * t),             # water against gravel
+    ]
+    x, v, kind = [], [], []
+    for c, (kinds, sep, v1, v2) in enumerate(cases):
+        base = np.array([10.0 * d * c, 0.0, 0.0])
+        x += [base, base + sep * d * n]
+        v += [v1, v2]
+        kind += list(kinds)
+    x, v, kind = np.array(x), np.array(v), np.array(kind, np.int32)
+    p = particles_from(x, kind, v=v)
+    spec = GridSpec(x.min(0) - 2 * d, x.max(0) + 2 * d, 1.2 * d)
+    grid = DenseGrid(spec, len(x))
+    grid.bin(p)
+    nl = NeighborList(len(x), 16 * len(x))
+    nl.build(grid, p, 1.2 * d)
+    x0 = {int(i): xi for i, xi in zip(p.to_numpy(("id",))["id"], p.to_numpy(("x",))["x"])}
+    ops.collision(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, 0.5 * d, e, ratio, dt, p.dv)
+    a = p.to_numpy(("id", "x", "v"))
+    order = np.argsort(a["id"])
+    vx, xx = a["v"][order], a["x"][order]
+    mass = np.where(kind == S, ratio, 1.0)
+    for c, (kinds, sep, v1, v2) in enumerate(cases):
+        i, j = 2 * c, 2 * c + 1
+        closing = (v1 - v2) @ n > 0 and sep < 0.5
+        if not closing:
+            np.testing.assert_array_equal(vx[[i, j]], v[[i, j]])
+            continue
+        after = vx[i] - (vx[j] if kinds[1] != W else 0.0)
+        assert after @ n == pytest.approx(-e * (v1 - v2) @ n, rel=1e-12)  # restitution along the axis
+        np.testing.assert_allclose(after - (after @ n) * n, (v1 - v2) - ((v1 - v2) @ n) * n, atol=1e-12)
+        if kinds[1] == W:
+            np.testing.assert_array_equal(vx[j], v[j])                  # the wall does not move
+        else:
+            np.testing.assert_allclose(mass[i] * vx[i] + mass[j] * vx[j], mass[i] * v1 + mass[j] * v2, atol=1e-12)
+        for k in (i, j):  # positions follow the velocity change over dt
+            np.testing.assert_allclose(xx[k], x0[k] + dt * (vx[k] - v[k]), atol=1e-15)
+    for obj in (nl, grid, p):
+        obj.destroy()

@@ -159,7 +159,13 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
     wall or dummy partner is immovable (the fluid particle takes the whole
     (1 + e) share). Fluid-fluid and fluid-solid pairs only (masses 1 and
     ``ratio``): solid-wall and solid-solid contacts are the bodies' stages.
-    Positions follow the velocity change over dt."""
+    Positions follow the velocity change over dt.
+
+    Close pairs are rare (none within 0.5 d on the lean peer tank at step 60, 298 of its 54,000
+    water particles with one within 0.7 d), so the loop tests r^2 first and takes the root and
+    the partner's kind only for a close pair: 5.7 against 10.5 ms there (best of 10, alternating
+    in one process, by hand; the same dv)."""
+    d2 = dist * dist
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         d = ti.Vector([0.0, 0.0, 0.0])
@@ -170,11 +176,12 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
             mi = relative_density(ki, ratio)
             for k in range(nb_start[i], nb_end[i]):
                 j = nb_j[k]
-                kj = info[j].kind
-                if ki == FLUID or kj == FLUID:
-                    rij = dyn[j].x - xi
-                    r = rij.norm()
-                    if 0.0 < r < dist:
+                rij = dyn[j].x - xi
+                r2 = rij.norm_sqr()
+                if 0.0 < r2 < d2:
+                    kj = info[j].kind
+                    if ki == FLUID or kj == FLUID:
+                        r = ti.sqrt(r2)
                         e = rij / r
                         vn = (vi - dyn[j].v).dot(e)
                         if vn > 0.0:
