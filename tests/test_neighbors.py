@@ -82,10 +82,11 @@ def test_empty_cells_and_single_particle():
 
 def test_idle_walls_get_no_rows_and_the_rest_are_unchanged():
     # a floor of wall particles with water over its left half only: a wall particle with no water
-    # near has no row; every other row is exactly the brute-force one. "Near" is cell-based: the
-    # movers' cells and the 26 around each, then the (2 reach + 1)^3 cells around the wall's, so
-    # a wall with water within r + h (h = r / reach, the margin for a step's move) always has its
-    # row, and one with none within (reach + 2) h sqrt(3) (the farthest corner of that block) never
+    # near has no row; every other row is exactly the brute-force one. "Near" is cell-based: water
+    # in a cell within reach + 1 of the wall's (Chebyshev; the movers mark their z columns, the
+    # wall looks across x and y), so a wall with water within r + h (h = r / reach, the margin for
+    # a step's move) always has its row, and one with none within (reach + 2) h sqrt(3) (the
+    # farthest corner of that block) never
     d, r = 0.01, 0.035
     reach, h = 2, 0.035 / 2
     ax = np.arange(40) * d
