@@ -89,6 +89,14 @@ def linear(c, dims):
     return (c[0] * dims[1] + c[1]) * dims[2] + c[2]
 
 
+def idle_halo(reach: int) -> int:
+    """Cells (Chebyshev) around a wall particle's own within which one water or gravel particle
+    gives it a row (:func:`_idle_wall`): the ``reach`` cells of its search plus one cell of margin
+    for the step's move. :func:`_bin_dense` marks that far in z, :func:`_idle_wall` looks that
+    far in x and y: the one number both read."""
+    return reach + 1
+
+
 @ti.func
 def _moving(kind):
     return kind == FLUID or kind == SOLID
@@ -102,7 +110,7 @@ def _bin_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cell: ti.temp
                count: ti.template(), movers: ti.template(), ncell: ti.i32, lo: f64x3, inv_h: float,
                dims: ivec3, reach: ti.template()):
     """Each particle's cell and its rank in it; ``movers`` marks, for each water or gravel
-    particle, the cells of its own (x, y) column within ``reach + 1`` of its own (contiguous
+    particle, the cells of its own (x, y) column within :func:`idle_halo` of its own (contiguous
     slots; every writer writes 1: no atomics), the z part of the box that :func:`_idle_wall`
     looks through."""
     for c in range(ncell):
@@ -114,7 +122,7 @@ def _bin_dense(n: ti.i32, dyn: ti.template(), info: ti.template(), cell: ti.temp
         cell[i] = c
         rank[i] = ti.atomic_add(count[c], 1)
         if _moving(info[i].kind):
-            for oz in ti.static(range(-reach - 1, reach + 2)):
+            for oz in ti.static(range(-idle_halo(reach), idle_halo(reach) + 1)):
                 if ci[2] + oz >= 0 and ci[2] + oz < dims[2]:
                     movers[c + oz] = ti.i8(1)
 
@@ -169,12 +177,12 @@ def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
 @ti.func
 def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
     """A wall particle with no water or gravel within one cell of the cells around it (so none
-    within r_list + h), that is, none in the cells within ``reach + 1`` of its own (Chebyshev):
-    :func:`_bin_dense` marks each mover's column that far in z, so this looks at the wall's own
-    z in the ``(2 reach + 3)^2`` columns around it, stopping at the first mark. The margin h
-    (r_list / reach, at least a spacing) covers a step's move C d: the rows of a Verlet list
-    outlive their build, and the number density of a step's start (read by the solve after the
-    rebuild at x*) came from the earlier rows, so a wall idle there must stay beyond every
+    within r_list + h), that is, none in the cells within :func:`idle_halo` of its own
+    (Chebyshev): :func:`_bin_dense` marks each mover's column that far in z, so this looks at the
+    wall's own z in the ``(2 halo + 1)^2`` columns around it, stopping at the first mark. The
+    margin h (r_list / reach, at least a spacing) covers a step's move C d: the rows of a Verlet
+    list outlive their build, and the number density of a step's start (read by the solve after
+    the rebuild at x*) came from the earlier rows, so a wall idle there must stay beyond every
     kernel's radius of every mover until x* at least.
 
     Until 2026-12-17 each mover marked the 27 cells around its own and each wall looked through
@@ -183,7 +191,8 @@ def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
     idle = False
     if info[i].kind == WALL:
         idle = True
-        for ox, oy in ti.ndrange((-reach - 1, reach + 2), (-reach - 1, reach + 2)):
+        halo = ti.static(idle_halo(reach))
+        for ox, oy in ti.ndrange((-halo, halo + 1), (-halo, halo + 1)):
             cx, cy = ci[0] + ox, ci[1] + oy
             if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
                 if movers[linear(ti.Vector([cx, cy, ci[2]]), dims)] != 0:
@@ -275,7 +284,7 @@ class DenseGrid:
         self.spec = spec
         fb = ti.FieldsBuilder()
         self.count = ti.field(ti.i32)
-        self.movers = ti.field(ti.i8)    # 1: a water or gravel particle within reach + 1 cells in z
+        self.movers = ti.field(ti.i8)    # 1: a water or gravel particle within idle_halo cells in z
         self.start = ti.field(ti.i32)
         self.sums = ti.field(ti.i32)
         self.dest = ti.field(ti.i32)

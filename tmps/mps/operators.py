@@ -164,7 +164,8 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
     Close pairs are rare (none within 0.5 d on the lean peer tank at step 60, 298 of its 54,000
     water particles with one within 0.7 d), so the loop tests r^2 first and takes the root and
     the partner's kind only for a close pair: 5.7 against 10.5 ms there (best of 20, alternating
-    in one process, by hand; the same dv)."""
+    in one process, by hand; that step had no close pair, but the lean set's 0.4 s run wrote the
+    same series bit for bit both ways)."""
     d2 = dist * dist
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
