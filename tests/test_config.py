@@ -98,3 +98,21 @@ def test_bad_bed_mesh_format_and_abrasion_radius_are_refused():
         check_bed_reach(cfg)
     with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds"):
         Simulation(cfg, sc.build(cfg))
+
+
+def test_bench_row_filter_refuses_text_that_matches_no_row(capsys):
+    # `tmps bench tradeoff --only TEXT` runs the rows whose label holds TEXT: a mistyped TEXT must
+    # stop with the labels listed (before ti.init), not run an empty sweep and append an empty table
+    from tmps import bench
+    from tmps.errors import TmpsError
+
+    rows = [("d 10 mm (defaults)", {}), ("d 10 mm, lean", {}), ("d 20 mm, lean", {})]
+    assert [r[0] for r in bench.select(rows, ["LEAN"], "tradeoff")] == ["d 10 mm, lean", "d 20 mm, lean"]
+    assert bench.select(rows, [], "tradeoff") == rows
+    with pytest.raises(TmpsError, match=r"--only 'leen' matches no tradeoff row; the rows are: d 10 mm \(defaults\)"):
+        bench.select(rows, ["lean", "leen"], "tradeoff")
+    assert cli.main(["bench", "tradeoff", "--only", "no such row", "--file", "/dev/null"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no such row" in err[0] and "peer: d 10 mm, lean" in err[0]
+    assert cli.main(["bench", "speed", "--only", "lean", "--file", "/dev/null"]) == 2
+    assert "--only selects rows" in capsys.readouterr().err

@@ -16,7 +16,10 @@
   the speed issue's naive figure).
 - ``tradeoff``: speed against error over resolutions and solver settings
   (dam break) and on the peer tank, a table and a plot with the peers'
-  figures drawn in.
+  figures drawn in. ``--only TEXT`` (repeatable; also for ``ppe``) runs
+  the rows whose label holds TEXT, to reproduce one row in minutes
+  instead of the hour and a half of the whole sweep; its plot then goes
+  under ``runs/bench/``, not over the whole sweep's in ``docs/``.
 - ``order``: the CG with its dot products in fixed-order blocks (the CPU's
   default: the same bits on any thread count) against atomic sums, on the
   6.9 mm peer tank's system (defaults and the naive's PPE).
@@ -206,6 +209,18 @@ def bench_agree(args) -> None:
            " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
+def select(rows, only, what: str) -> list:
+    """The rows (tuples whose first item is the label) whose label holds one of the strings of
+    ``only`` (case-insensitive); every row when ``only`` is empty. A string that matches no row
+    is an error that lists the labels, so a mistyped filter does not pass as an empty bench."""
+    if not only:
+        return list(rows)
+    for o in only:
+        if not any(o.lower() in r[0].lower() for r in rows):
+            raise TmpsError(f"--only {o!r} matches no {what} row; the rows are: " + "; ".join(r[0] for r in rows))
+    return [r for r in rows if any(o.lower() in r[0].lower() for o in only)]
+
+
 #: PPE variants swept by ``tmps bench ppe``: (label, numerics overrides)
 PPE_VARIANTS = [
     ("density source, gamma 1 (K&O), re_lap 2.1", {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1}),
@@ -222,6 +237,10 @@ PPE_VARIANTS = [
     ("default, CG tolerance 1e-2", {"cg_tol": 1e-2}),
     ("default, compression stop 1e-6", {"cg_compression": 1e-6}),  # the absolute stop (README "Speed")
     ("default, compression stop 1e-5", {"cg_compression": 1e-5}),
+    ("default, compression stop 1e-4 (DFSPH's 0.01 %)", {"cg_compression": 1e-4}),
+    ("lean: courant 0.4, re_lap 2.1, compression stop 1e-5", {"courant": 0.4, "dt_max": 5e-3, "re_laplacian": 2.1,
+                                                              "cg_compression": 1e-5}),
+    ("lean at compression stop 1e-4", {"courant": 0.4, "dt_max": 5e-3, "re_laplacian": 2.1, "cg_compression": 1e-4}),
 ]
 
 
@@ -230,13 +249,14 @@ def bench_ppe(args) -> None:
     accuracy (dam-break front, hydrostatic pressure, resting kinetic energy) and CG iterations."""
     from . import backend, runner, scene
 
+    variants = PPE_VARIANTS[:2] if args.quick else select(PPE_VARIANTS, args.only, "ppe")  # before ti.init
     backend.init(args.arch, "f64")
     db, hs = scene.load("dam_break"), scene.load("hydrostatic")
     lines = ["Dam break `ci` (a/d = 12) and hydrostatic `ci` (1.5 s), f64. KE: mean kinetic energy of the "
              "hydrostatic tank in the middle and last third of the run (J; 1 kg of water).", "",
              "| variant | dam-break front err | CG it | wall s | hydrostatic bottom p err | deep p err "
              "| KE middle third | KE last third | CG it | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for label, num in (PPE_VARIANTS[:2] if args.quick else PPE_VARIANTS):
+    for label, num in variants:
         row = [label]
         for sc in (db, hs):
             cfg = sc.config("ci", [{"numerics": num, "output": {"vtu": False}}])
@@ -605,6 +625,10 @@ _FAST = {"numerics": {"courant": 0.4, "cg_tol": 1e-4, "re_laplacian": 2.1,
                       "relaxation": 0.2}, "fluid": {"viscosity": 0.0}}
 #: the longer step, the short Laplacian and the compression stop, the rest at the defaults
 _LEAN = {"courant": 0.4, "re_laplacian": 2.1, "cg_compression": 1e-5}
+#: the lean set stopped where SPlisHSPlasH's DFSPH stops its density solve by default (an average
+#: density error of 0.01 %, ``m_maxError`` in its TimeStepDFSPH.cpp): an RMS compression of 1e-4
+#: left in the step, which bounds the average from above
+_LEAN_DFSPH_STOP = {**_LEAN, "cg_compression": 1e-4}
 TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}}),
                  ("d 10 mm, cg_compression 1e-5", {"numerics": {"cg_compression": 1e-5}}),
@@ -620,12 +644,16 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, lean: courant 0.4, re_lap 2.1, cg_compression 1e-5", {"numerics": _LEAN}),
                  ("d 10 mm, lean at courant 0.5", {"numerics": {**_LEAN, "courant": 0.5}}),
                  ("d 10 mm, lean at cg_compression 3e-5", {"numerics": {**_LEAN, "cg_compression": 3e-5}}),
+                 ("d 10 mm, lean at cg_compression 1e-4 (DFSPH's 0.01 %)", {"numerics": _LEAN_DFSPH_STOP}),
+                 ("d 10 mm, lean at courant 0.5, cg_compression 1e-4",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.5}}),
                  ("d 15 mm (defaults)", {"numerics": {"spacing": 0.015}}),
                  ("d 15 mm, courant 0.4, cg_tol 1e-3", {"numerics": {"spacing": 0.015, **_QUICKER}}),
                  ("d 15 mm, lean", {"numerics": {"spacing": 0.015, **_LEAN}}),
                  ("d 20 mm (defaults)", {"numerics": {"spacing": 0.02}}),
                  ("d 20 mm, courant 0.4, cg_tol 1e-3", {"numerics": {"spacing": 0.02, **_QUICKER}}),
                  ("d 20 mm, lean", {"numerics": {"spacing": 0.02, **_LEAN}}),
+                 ("d 20 mm, lean at cg_compression 1e-4", {"numerics": {"spacing": 0.02, **_LEAN_DFSPH_STOP}}),
                  ("d 25 mm (defaults)", {"numerics": {"spacing": 0.025}})]
 #: the peer case's spacing and water particles (the speed issue's): rows at other spacings are drawn apart
 PEER_SPACING, PEER_WATER = 0.01, 54000
@@ -728,12 +756,19 @@ def bench_tradeoff(args) -> None:
     from . import backend, scene
     from .io.atomic import write_json
 
+    db_rows, peer_rows = TRADEOFF_DAM_BREAK, TRADEOFF_PEER
+    if args.only:  # each string must match a row of one sweep or the other (checked before ti.init)
+        labelled = [("dam break: " + r[0], r) for r in TRADEOFF_DAM_BREAK] + [("peer: " + r[0], r) for r in TRADEOFF_PEER]
+        keep = [r for _, r in select(labelled, args.only, "tradeoff")]
+        db_rows = [r for r in TRADEOFF_DAM_BREAK if r in keep]
+        peer_rows = [r for r in TRADEOFF_PEER if r in keep]
     backend.init(args.arch, "f64")
     sc = scene.load("dam_break")
     db = [_tradeoff_row(sc, "ci", label, {"numerics": num}, args.arch)
-          for label, num in (TRADEOFF_DAM_BREAK[:2] if args.quick else TRADEOFF_DAM_BREAK)]
-    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, over, args.arch) for label, over in TRADEOFF_PEER]
-    out = Path(args.plot)
+          for label, num in (db_rows[:2] if args.quick else db_rows)]
+    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, over, args.arch) for label, over in peer_rows]
+    # a partial sweep must not overwrite the full sweep's plot in docs/
+    out = Path(args.plot or ("runs/bench/speed_vs_error.png" if args.only else "docs/speed_vs_error.png"))
     write_json(out.with_suffix(".json"), {"dam_break": db, "peer": peer, "peers": PEERS})
     plot_tradeoff(db, peer, out)
     head = ("| case | setting | particles (water) | steps | wall s | particle-steps/s | sim s per wall h | mean CG it | "
@@ -761,6 +796,8 @@ def bench_tradeoff(args) -> None:
 
 def main(args) -> int:
     what = args.what
+    if getattr(args, "only", None) and what not in ("tradeoff", "ppe"):
+        raise TmpsError(f"--only selects rows of `tmps bench tradeoff` or `ppe`, not of {what}")
     if what == "device":  # the prepared GPU check: agreement, then speed, then the channel and the paper preset
         if args.precision != "f64":  # one process, one ti.init: the channel and its projection run in f64
             raise TmpsError(f"tmps bench device runs in f64 (the channel bench is f64); drop --precision "

@@ -184,7 +184,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")
     p.add_argument("--quick", action="store_true", help="shorter runs (for a smoke check)")
     p.add_argument("--precision", default="f64", choices=("f32", "f64"), help="speed, order, columns: precision of the run")
-    p.add_argument("--plot", default="docs/speed_vs_error.png", help="tradeoff: where the speed-against-error plot goes")
+    p.add_argument("--plot", default=None, help="tradeoff: where the speed-against-error plot goes (default "
+                   "docs/speed_vs_error.png, or runs/bench/speed_vs_error.png with --only)")
+    p.add_argument("--only", action="append", default=[], metavar="TEXT",
+                   help="tradeoff, ppe: only the rows whose label holds TEXT (case-insensitive; repeatable; "
+                        "tradeoff labels start 'dam break: ' or 'peer: ')")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("calibrate", help="calibrate a model parameter (results into BENCHMARKS.md)")
