@@ -249,7 +249,8 @@ def bench_ppe(args) -> None:
     accuracy (dam-break front, hydrostatic pressure, resting kinetic energy) and CG iterations."""
     from . import backend, runner, scene
 
-    variants = PPE_VARIANTS[:2] if args.quick else select(PPE_VARIANTS, args.only, "ppe")  # before ti.init
+    variants = select(PPE_VARIANTS, args.only, "ppe")  # before ti.init
+    variants = variants[:2] if args.quick else variants
     backend.init(args.arch, "f64")
     db, hs = scene.load("dam_break"), scene.load("hydrostatic")
     lines = ["Dam break `ci` (a/d = 12) and hydrostatic `ci` (1.5 s), f64. KE: mean kinetic energy of the "
