@@ -33,3 +33,21 @@ def test_one_thread_and_two_give_the_same_bits(tmp_path, scene, steps, grid):
     c = agree.compare(one, two)
     assert c["step"] == steps
     assert c["dx"] == 0.0 and c["dv"] == 0.0 and c["dp"] == 0.0, c  # the same bits (module docstring)
+
+
+def test_simulations_stepped_in_turn_reach_the_states_they_reach_alone():
+    # `tmps bench interleave` steps several simulations in turn in one process so that a noisy
+    # host slows them alike; that is only a fair comparison if each owns its fields (its SNode
+    # trees) and no state is shared: then each row's series (front, kinetic energy: a sum over
+    # every particle) must come out bit for bit as when that simulation is stepped alone
+    from tmps import bench, scene
+
+    sc = scene.load("dam_break")
+    rows = [("courant 0.2", {"numerics": {"courant": 0.2}}),
+            ("courant 0.3", {"numerics": {"courant": 0.3, "dt_max": 5e-3}})]
+    together = bench.interleave(sc, "ci", rows, 0.04)
+    for row, alone in zip(together, (bench.interleave(sc, "ci", [r], 0.04)[0] for r in rows)):
+        assert "failed" not in row and row["steps"] == alone["steps"] > 10
+        for key in ("t", "front", "kinetic_energy"):
+            assert np.array_equal(row["series"][key], alone["series"][key]), (row["label"], key)
+    assert together[0]["steps"] > together[1]["steps"]  # the two did run different steps

@@ -116,3 +116,9 @@ def test_bench_row_filter_refuses_text_that_matches_no_row(capsys):
     assert len(err) == 1 and "no such row" in err[0] and "peer: d 10 mm, lean" in err[0]
     assert cli.main(["bench", "speed", "--only", "lean", "--file", "/dev/null"]) == 2
     assert "--only selects rows" in capsys.readouterr().err
+    # interleave holds every chosen row's simulation in memory at once: it needs --only, and an
+    # f32 row, which needs a process of its own, is refused by name
+    assert cli.main(["bench", "interleave", "--file", "/dev/null"]) == 2
+    assert "needs --only" in capsys.readouterr().err
+    assert cli.main(["bench", "interleave", "--only", "f32", "--file", "/dev/null"]) == 2
+    assert "'d 10 mm, f32' runs in another precision" in capsys.readouterr().err

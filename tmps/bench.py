@@ -20,6 +20,10 @@
   the rows whose label holds TEXT, to reproduce one row in minutes
   instead of the hour and a half of the whole sweep; its plot then goes
   under ``runs/bench/``, not over the whole sweep's in ``docs/``.
+- ``interleave``: the peer-tank rows of ``tradeoff`` chosen by ``--only``,
+  one simulation each, stepped in turn in one process (the one furthest
+  behind in simulated time next), so a noisy host slows them alike: their
+  speeds against one another where runs in sequence cannot resolve 10 %.
 - ``order``: the CG with its dot products in fixed-order blocks (the CPU's
   default: the same bits on any thread count) against atomic sums, on the
   6.9 mm peer tank's system (defaults and the naive's PPE).
@@ -795,10 +799,112 @@ def bench_tradeoff(args) -> None:
     append(args.file, "Speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
+def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]:
+    """Step one simulation per row in turn in one process, always the one furthest behind in
+    simulated time, to ``t_end``: a slow or noisy host then slows every row alike, where runs in
+    sequence each meet their own stretch of it. Returns per row its stepping wall time (the
+    measurements between steps left out), steps, mean CG iterations, list builds a step and the
+    scene's summary of its series (taken at the preset's series interval; the step is not clipped
+    to output times as in ``tmps run``, so a row's steps differ a little from its run's) and the
+    series itself.
+
+    Each simulation owns its fields (its SNode trees), so stepping them in turn gives each the
+    state it would reach alone (``tests/test_agree.py`` checks that bit for bit)."""
+    import taichi as ti
+
+    from .simulation import Simulation
+
+    live = []
+    try:
+        for label, over in rows:
+            cfg = sc.config(preset, [over, {"output": {"vtu": False}}])
+            layout = sc.build(cfg)
+            sim = Simulation(cfg, layout)
+            live.append(dict(label=label, sim=sim, cfg=cfg, layout=layout, wall=0.0, steps=0, cg=0,
+                             series=[sc.measure(sim)], next=cfg.output.series_interval))
+        going = list(live)
+        while going:
+            r = min(going, key=lambda r: r["sim"].t)
+            ti.sync()
+            t0 = time.perf_counter()
+            try:
+                info = r["sim"].advance()
+            except TmpsError as err:  # a setting that blows up is a result too
+                r["failed"] = str(err).splitlines()[0][:90]
+                going.remove(r)
+                continue
+            ti.sync()
+            r["wall"] += time.perf_counter() - t0
+            r["steps"] += 1
+            r["cg"] += info["cg_iterations"]
+            if r["sim"].t >= r["next"] - 1e-12 or r["sim"].t >= t_end - 1e-12:
+                r["series"].append(sc.measure(r["sim"]))
+                r["next"] += r["cfg"].output.series_interval
+            if r["sim"].t >= t_end - 1e-12:
+                going.remove(r)
+            if progress is not None:
+                progress(min(x["sim"].t for x in live))
+        out = []
+        for r in live:
+            row = dict(label=r["label"], steps=r["steps"], wall=r["wall"], t=r["sim"].t,
+                       builds=r["sim"].neighbors.builds / max(r["steps"], 1), cg=r["cg"] / max(r["steps"], 1))
+            if "failed" in r:
+                row["failed"] = r["failed"]
+            else:
+                row["series"] = {k: np.array([m[k] for m in r["series"]]) for k in r["series"][0]}
+                row["summary"] = sc.summarize(row["series"], r["cfg"], r["layout"])
+            out.append(row)
+        return out
+    finally:
+        for r in live:
+            r["sim"].destroy()
+
+
+def bench_interleave(args) -> None:
+    """The peer tank's ``tmps bench tradeoff`` rows chosen by ``--only``, stepped in turn in one
+    process (:func:`interleave`): their speeds against one another on a noisy host."""
+    from . import backend, scene
+
+    if not args.only:
+        raise TmpsError("tmps bench interleave needs --only TEXT (the peer rows of `tmps bench tradeoff` to step "
+                        "in turn; each simulation holds its particles in memory at once)")
+    rows = select(TRADEOFF_PEER, args.only, "peer tradeoff")
+    for label, over in rows:
+        if over.get("numerics", {}).get("precision", "f64") != "f64":
+            raise TmpsError(f"tmps bench interleave: row {label!r} runs in another precision, which needs a "
+                            f"process of its own (ti.init fixes it); leave it out")
+    backend.init(args.arch, "f64")
+    sc = scene.load("dam_break")
+    t_end = 0.05 if args.quick else sc.config("peer").run.t_end
+    shown = [0.0]
+
+    def progress(t):  # one line every hundredth of a simulated second: an interleaved run takes minutes
+        if t >= shown[0] + 0.01:
+            shown[0] = t
+            print(f"interleave: t = {t:.2f} of {t_end:g} s", file=sys.stderr, flush=True)
+
+    res = interleave(sc, "peer", rows, t_end, progress)
+    base = next((r for r in res if "failed" not in r), None)
+    lines = [f"The peer tank (`dam_break --preset peer`) to t = {t_end:g} s, f64, one simulation per row stepped in "
+             "turn in one process (the one furthest behind in simulated time next), so the host's noise falls on "
+             "every row alike. Wall time: the steps alone (no output, no compilation).", "",
+             "| setting | steps | stepping wall s | ms a step | sim s per wall h | mean CG it | builds a step | "
+             "front RMS err vs M&M | speed against the first row |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in res:
+        if "failed" in r:
+            lines.append(f"| {r['label']} | failed at t = {r['t']:.3f} s: {r['failed'].replace('|', '/')} ||||||||")
+            continue
+        err = r["summary"]["front_rms_error_martin_moyce"]
+        lines.append(f"| {r['label']} | {r['steps']} | {r['wall']:.1f} | {1e3 * r['wall'] / r['steps']:.0f} | "
+                     f"{r['t'] / r['wall'] * 3600:.3g} | {r['cg']:.1f} | {r['builds']:.2f} | {100 * err:.1f} % | "
+                     f"{base['wall'] / r['wall']:.2f}x |")
+    append(args.file, "Settings stepped in turn", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+
+
 def main(args) -> int:
     what = args.what
-    if getattr(args, "only", None) and what not in ("tradeoff", "ppe"):
-        raise TmpsError(f"--only selects rows of `tmps bench tradeoff` or `ppe`, not of {what}")
+    if getattr(args, "only", None) and what not in ("tradeoff", "ppe", "interleave"):
+        raise TmpsError(f"--only selects rows of `tmps bench tradeoff`, `ppe` or `interleave`, not of {what}")
     if what == "device":  # the prepared GPU check: agreement, then speed, then the channel and the paper preset
         if args.precision != "f64":  # one process, one ti.init: the channel and its projection run in f64
             raise TmpsError(f"tmps bench device runs in f64 (the channel bench is f64); drop --precision "
@@ -826,4 +932,6 @@ def main(args) -> int:
         bench_channel(args)
     if what in ("tradeoff", "all"):
         bench_tradeoff(args)
+    if what == "interleave":  # not in "all": it needs --only
+        bench_interleave(args)
     return 0

@@ -178,7 +178,7 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
     p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "order", "columns", "channel", "tradeoff",
-                                    "agree", "device", "all"),
+                                    "interleave", "agree", "device", "all"),
                    help="which benchmark")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")
@@ -187,7 +187,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, help="tradeoff: where the speed-against-error plot goes (default "
                    "docs/speed_vs_error.png, or runs/bench/speed_vs_error.png with --only)")
     p.add_argument("--only", action="append", default=[], metavar="TEXT",
-                   help="tradeoff, ppe: only the rows whose label holds TEXT (case-insensitive; repeatable; "
+                   help="tradeoff, ppe, interleave: only the rows whose label holds TEXT (case-insensitive; repeatable; "
                         "tradeoff labels start 'dam break: ' or 'peer: ')")
     p.set_defaults(func=cmd_bench)
 
