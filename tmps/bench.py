@@ -46,6 +46,7 @@ import datetime as _dt
 import math
 import os
 import platform
+import shlex
 import sys
 import tempfile
 import time
@@ -112,7 +113,7 @@ def bench_dam_break(args) -> None:
         lines.append(f"| {r['ratio']} | {r['particles']} ({r['fluid']}) | {r['steps']} | {r['wall']:.1f} | "
                      f"{r['pps']:.3g} | {r['sim_per_hour']:.3g} | {r['cg']:.1f} | {100 * r['err']:.1f} % | "
                      f"{100 * r['err_ko']:.1f} % |")
-    append(args.file, "Dam break: speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Dam break: speed against error", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def _time_grid(grid_name: str, layout_x, kind, lo, hi, r: float, repeats: int):
@@ -166,7 +167,7 @@ def bench_grid(args) -> None:
             dt, pairs = _time_grid(g, x, kind, lo, hi, r, 3 if args.quick else 10)
             lines.append(f"| {name} | {len(x)} | {g} | {1e3 * dt:.1f} | {pairs} |")
     append(args.file, "Neighbour grid: dense counting sort vs sparse pointer blocks",
-           " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+           shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def bench_precision(args) -> None:
@@ -182,7 +183,7 @@ def bench_precision(args) -> None:
         lines.append(f"| {prec} | {info['particles']['total']} | {info['steps']} | {info['wall_s']:.1f} | "
                      f"{info['particle_steps_per_s']:.3g} | {info['cg_iterations_mean']:.1f} | "
                      f"{100 * s['front_rms_error_martin_moyce']:.1f} % |")
-    append(args.file, "Precision: float32 vs float64", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Precision: float32 vs float64", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 #: (scene, preset, steps) that ``tmps bench agree`` runs on both sides: water alone, and water
@@ -210,7 +211,7 @@ def bench_agree(args) -> None:
                 lines.append(f"| {scene_name} {preset} | {c['step']} | {c['t']:.4g} | {label} | {c['dx']:.2e} | "
                              f"{c['dv']:.2e} | {c['dp']:.2e} |")
     append(args.file, "Agreement: the same code on one CPU thread, all of them and CUDA",
-           " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+           shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def select(rows, only, what: str) -> list:
@@ -287,7 +288,7 @@ def bench_ppe(args) -> None:
                         f"{info['wall_s']:.0f}"]
         lines.append("| " + " | ".join(row) + " |")
     append(args.file, "PPE source, relaxation, compressibility, Laplacian radius and CG tolerance against accuracy",
-           " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+           shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def triad_bandwidth(n: int = 1 << 24, repeats: int = 10) -> float:
@@ -421,7 +422,7 @@ def bench_speed(args) -> None:
                   f" vs {cg / it:.1f} ms an iteration)."]
     if not args.quick:
         lines += ["", side_line]
-    append(args.file, "Speed: per-stage time and CG bandwidth", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Speed: per-stage time and CG bandwidth", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def _timed_from_zero(solve) -> tuple[int, float]:
@@ -512,7 +513,7 @@ def _compare_solves(args, title: str, attr: str, setting: tuple, cases: list, ap
         lines.append(f"| {label} | {rows} | {nnz} | {its[va]} / {its[vb]} | {ms[va][0]:.2f}, {ms[va][1]:.2f} | "
                      f"{ms[vb][0]:.2f}, {ms[vb][1]:.2f} | {ms[va][0] / ms[vb][0]:.2f} | "
                      f"{_peak_relative(xs[va], xs[vb]):.1e} |")
-    append(args.file, title, " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, title, shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def bench_order(args) -> None:
@@ -573,7 +574,7 @@ def bench_channel(args) -> None:
               *_stage_table(ms, ".1f")]
     if not args.quick:
         lines += ["", *_paper_projection(sc)]
-    append(args.file, "Channel: speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Channel: speed against error", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def _stage_table(ms: dict, fmt: str) -> list[str]:
@@ -796,7 +797,7 @@ def bench_tradeoff(args) -> None:
         e = "not given" if err is None else f"{100 * err[0]:.0f}-{100 * err[1]:.0f} % ahead"
         lines.append(f"| {name} | {rate} | {e} |")
     lines += ["", *_peer_verdict(peer)]
-    append(args.file, "Speed against error", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Speed against error", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]:
@@ -898,7 +899,7 @@ def bench_interleave(args) -> None:
         lines.append(f"| {r['label']} | {r['steps']} | {r['wall']:.1f} | {1e3 * r['wall'] / r['steps']:.0f} | "
                      f"{r['t'] / r['wall'] * 3600:.3g} | {r['cg']:.1f} | {r['builds']:.2f} | {100 * err:.1f} % | "
                      f"{base['wall'] / r['wall']:.2f}x |")
-    append(args.file, "Settings stepped in turn", " ".join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Settings stepped in turn", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
 
 
 def main(args) -> int:
