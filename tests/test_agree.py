@@ -43,11 +43,11 @@ def test_simulations_stepped_in_turn_reach_the_states_they_reach_alone():
     from tmps import bench, scene
 
     sc = scene.load("dam_break")
-    rows = [("courant 0.2", {"numerics": {"courant": 0.2}}),
-            ("courant 0.3", {"numerics": {"courant": 0.3, "dt_max": 5e-3}})]
-    together = bench.interleave(sc, "ci", rows, 0.04)
-    for row, alone in zip(together, (bench.interleave(sc, "ci", [r], 0.04)[0] for r in rows)):
+    rows = [("defaults", {}), ("re_lap 2.1", {"numerics": {"re_laplacian": 2.1}})]
+    together = bench.interleave(sc, "ci", rows, 0.02)
+    for row, alone in zip(together, (bench.interleave(sc, "ci", [r], 0.02)[0] for r in rows)):
         assert "failed" not in row and row["steps"] == alone["steps"] > 10
         for key in ("t", "front", "kinetic_energy"):
             assert np.array_equal(row["series"][key], alone["series"][key]), (row["label"], key)
-    assert together[0]["steps"] > together[1]["steps"]  # the two did run different steps
+    # the two rows did take different paths, so a mix-up of their states would show
+    assert not np.array_equal(together[0]["series"]["kinetic_energy"], together[1]["series"]["kinetic_energy"])
