@@ -70,9 +70,15 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, {threads} Taichi threads, {platform.system()}"
 
 
-def append(path, title: str, command: str, lines: list[str], arch: str) -> None:
+def command() -> str:
+    """This process's ``tmps`` command line, shell-quoted (a label with spaces pastes back as one)."""
+    return shlex.join(["tmps", *sys.argv[1:]])
+
+
+def append(path, title: str, lines: list[str], arch: str) -> None:
+    """A section (title, this command line, machine, date, lines) appended to the Markdown file at ``path``."""
     today = _dt.date.today().isoformat()
-    block = [f"\n## {title}\n", f"- command: `{command}`", f"- machine: {machine()}; arch {arch}",
+    block = [f"\n## {title}\n", f"- command: `{command()}`", f"- machine: {machine()}; arch {arch}",
              f"- date: {today}", ""] + lines + [""]
     p = Path(path)
     old = p.read_text() if p.exists() else "# Benchmarks\n\nAppended by `tmps bench`; newest last.\n"
@@ -113,7 +119,7 @@ def bench_dam_break(args) -> None:
         lines.append(f"| {r['ratio']} | {r['particles']} ({r['fluid']}) | {r['steps']} | {r['wall']:.1f} | "
                      f"{r['pps']:.3g} | {r['sim_per_hour']:.3g} | {r['cg']:.1f} | {100 * r['err']:.1f} % | "
                      f"{100 * r['err_ko']:.1f} % |")
-    append(args.file, "Dam break: speed against error", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Dam break: speed against error", lines, args.arch)
 
 
 def _time_grid(grid_name: str, layout_x, kind, lo, hi, r: float, repeats: int):
@@ -166,8 +172,8 @@ def bench_grid(args) -> None:
         for g in ("dense", "sparse"):
             dt, pairs = _time_grid(g, x, kind, lo, hi, r, 3 if args.quick else 10)
             lines.append(f"| {name} | {len(x)} | {g} | {1e3 * dt:.1f} | {pairs} |")
-    append(args.file, "Neighbour grid: dense counting sort vs sparse pointer blocks",
-           shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Neighbour grid: dense counting sort vs sparse pointer blocks", lines,
+           args.arch)
 
 
 def bench_precision(args) -> None:
@@ -183,7 +189,7 @@ def bench_precision(args) -> None:
         lines.append(f"| {prec} | {info['particles']['total']} | {info['steps']} | {info['wall_s']:.1f} | "
                      f"{info['particle_steps_per_s']:.3g} | {info['cg_iterations_mean']:.1f} | "
                      f"{100 * s['front_rms_error_martin_moyce']:.1f} % |")
-    append(args.file, "Precision: float32 vs float64", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Precision: float32 vs float64", lines, args.arch)
 
 
 #: (scene, preset, steps) that ``tmps bench agree`` runs on both sides: water alone, and water
@@ -210,8 +216,8 @@ def bench_agree(args) -> None:
                 c = agree.compare(ref, other)
                 lines.append(f"| {scene_name} {preset} | {c['step']} | {c['t']:.4g} | {label} | {c['dx']:.2e} | "
                              f"{c['dv']:.2e} | {c['dp']:.2e} |")
-    append(args.file, "Agreement: the same code on one CPU thread, all of them and CUDA",
-           shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Agreement: the same code on one CPU thread, all of them and CUDA", lines,
+           args.arch)
 
 
 def select(rows, only, what: str) -> list:
@@ -226,6 +232,12 @@ def select(rows, only, what: str) -> list:
     return [r for r in rows if any(o.lower() in r[0].lower() for o in only)]
 
 
+#: the longer step, the short Laplacian and the compression stop, the rest at the defaults
+_LEAN = {"courant": 0.4, "re_laplacian": 2.1, "cg_compression": 1e-5}
+#: the lean set stopped where SPlisHSPlasH's DFSPH stops its density solve by default (an average
+#: density error of 0.01 %, ``m_maxError`` in its TimeStepDFSPH.cpp): an RMS compression of 1e-4
+#: left in the step, which bounds the average from above
+_LEAN_DFSPH_STOP = {**_LEAN, "cg_compression": 1e-4}
 #: PPE variants swept by ``tmps bench ppe``: (label, numerics overrides)
 PPE_VARIANTS = [
     ("density source, gamma 1 (K&O), re_lap 2.1", {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1}),
@@ -243,9 +255,9 @@ PPE_VARIANTS = [
     ("default, compression stop 1e-6", {"cg_compression": 1e-6}),  # the absolute stop (README "Speed")
     ("default, compression stop 1e-5", {"cg_compression": 1e-5}),
     ("default, compression stop 1e-4 (DFSPH's 0.01 %)", {"cg_compression": 1e-4}),
-    ("lean: courant 0.4, re_lap 2.1, compression stop 1e-5", {"courant": 0.4, "dt_max": 5e-3, "re_laplacian": 2.1,
-                                                              "cg_compression": 1e-5}),
-    ("lean at compression stop 1e-4", {"courant": 0.4, "dt_max": 5e-3, "re_laplacian": 2.1, "cg_compression": 1e-4}),
+    # the lean sets with the dt_max of the dam-break sweep's Courant rows (the ci preset's own binds first)
+    ("lean: courant 0.4, re_lap 2.1, compression stop 1e-5", {**_LEAN, "dt_max": 5e-3}),
+    ("lean at compression stop 1e-4", {**_LEAN_DFSPH_STOP, "dt_max": 5e-3}),
 ]
 
 
@@ -287,8 +299,8 @@ def bench_ppe(args) -> None:
                         f"{ke[k:2 * k].mean():.2e}", f"{ke[2 * k:].mean():.2e}", f"{info['cg_iterations_mean']:.1f}",
                         f"{info['wall_s']:.0f}"]
         lines.append("| " + " | ".join(row) + " |")
-    append(args.file, "PPE source, relaxation, compressibility, Laplacian radius and CG tolerance against accuracy",
-           shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "PPE source, relaxation, compressibility, Laplacian radius and CG tolerance against accuracy", lines,
+           args.arch)
 
 
 def triad_bandwidth(n: int = 1 << 24, repeats: int = 10) -> float:
@@ -422,7 +434,7 @@ def bench_speed(args) -> None:
                   f" vs {cg / it:.1f} ms an iteration)."]
     if not args.quick:
         lines += ["", side_line]
-    append(args.file, "Speed: per-stage time and CG bandwidth", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Speed: per-stage time and CG bandwidth", lines, args.arch)
 
 
 def _timed_from_zero(solve) -> tuple[int, float]:
@@ -513,7 +525,7 @@ def _compare_solves(args, title: str, attr: str, setting: tuple, cases: list, ap
         lines.append(f"| {label} | {rows} | {nnz} | {its[va]} / {its[vb]} | {ms[va][0]:.2f}, {ms[va][1]:.2f} | "
                      f"{ms[vb][0]:.2f}, {ms[vb][1]:.2f} | {ms[va][0] / ms[vb][0]:.2f} | "
                      f"{_peak_relative(xs[va], xs[vb]):.1e} |")
-    append(args.file, title, shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, title, lines, args.arch)
 
 
 def bench_order(args) -> None:
@@ -574,7 +586,7 @@ def bench_channel(args) -> None:
               *_stage_table(ms, ".1f")]
     if not args.quick:
         lines += ["", *_paper_projection(sc)]
-    append(args.file, "Channel: speed against error", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Channel: speed against error", lines, args.arch)
 
 
 def _stage_table(ms: dict, fmt: str) -> list[str]:
@@ -629,12 +641,6 @@ TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {
 _QUICKER = {"courant": 0.4, "cg_tol": 1e-3}  # the accuracy-keeping speed-ups
 _FAST = {"numerics": {"courant": 0.4, "cg_tol": 1e-4, "re_laplacian": 2.1,
                       "relaxation": 0.2}, "fluid": {"viscosity": 0.0}}
-#: the longer step, the short Laplacian and the compression stop, the rest at the defaults
-_LEAN = {"courant": 0.4, "re_laplacian": 2.1, "cg_compression": 1e-5}
-#: the lean set stopped where SPlisHSPlasH's DFSPH stops its density solve by default (an average
-#: density error of 0.01 %, ``m_maxError`` in its TimeStepDFSPH.cpp): an RMS compression of 1e-4
-#: left in the step, which bounds the average from above
-_LEAN_DFSPH_STOP = {**_LEAN, "cg_compression": 1e-4}
 TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}}),
                  ("d 10 mm, cg_compression 1e-5", {"numerics": {"cg_compression": 1e-5}}),
@@ -762,12 +768,12 @@ def bench_tradeoff(args) -> None:
     from . import backend, scene
     from .io.atomic import write_json
 
-    db_rows, peer_rows = TRADEOFF_DAM_BREAK, TRADEOFF_PEER
-    if args.only:  # each string must match a row of one sweep or the other (checked before ti.init)
-        labelled = [("dam break: " + r[0], r) for r in TRADEOFF_DAM_BREAK] + [("peer: " + r[0], r) for r in TRADEOFF_PEER]
-        keep = [r for _, r in select(labelled, args.only, "tradeoff")]
-        db_rows = [r for r in TRADEOFF_DAM_BREAK if r in keep]
-        peer_rows = [r for r in TRADEOFF_PEER if r in keep]
+    # each --only string must match a row of one sweep or the other (checked before ti.init)
+    tagged = [("dam break: " + r[0], "db", r) for r in TRADEOFF_DAM_BREAK] + [("peer: " + r[0], "peer", r)
+                                                                             for r in TRADEOFF_PEER]
+    keep = select(tagged, args.only, "tradeoff")
+    db_rows = [r for _, tag, r in keep if tag == "db"]
+    peer_rows = [r for _, tag, r in keep if tag == "peer"]
     backend.init(args.arch, "f64")
     sc = scene.load("dam_break")
     db = [_tradeoff_row(sc, "ci", label, {"numerics": num}, args.arch)
@@ -797,7 +803,7 @@ def bench_tradeoff(args) -> None:
         e = "not given" if err is None else f"{100 * err[0]:.0f}-{100 * err[1]:.0f} % ahead"
         lines.append(f"| {name} | {rate} | {e} |")
     lines += ["", *_peer_verdict(peer)]
-    append(args.file, "Speed against error", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Speed against error", lines, args.arch)
 
 
 def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]:
@@ -899,7 +905,7 @@ def bench_interleave(args) -> None:
         lines.append(f"| {r['label']} | {r['steps']} | {r['wall']:.1f} | {1e3 * r['wall'] / r['steps']:.0f} | "
                      f"{r['t'] / r['wall'] * 3600:.3g} | {r['cg']:.1f} | {r['builds']:.2f} | {100 * err:.1f} % | "
                      f"{base['wall'] / r['wall']:.2f}x |")
-    append(args.file, "Settings stepped in turn", shlex.join(["tmps", *sys.argv[1:]]), lines, args.arch)
+    append(args.file, "Settings stepped in turn", lines, args.arch)
 
 
 def main(args) -> int:

@@ -85,6 +85,6 @@ def restitution(args) -> int:
               + " (the paper: 2.4, for its own reading of eqs. 11-12). e is the first impact's "
               "normal centroid velocity at separation over that at contact; the sinking speed is the largest "
               "before the impact (the drop is short: it need not have reached w_s)."]
-    append(args.file, "Restitution calibration of the wall repulsion (gravel drop in still water)",
-           f"tmps calibrate restitution --alphas {args.alphas} --classes {args.classes}", lines, args.arch)
+    append(args.file, "Restitution calibration of the wall repulsion (gravel drop in still water)", lines,
+           args.arch)  # the command line as given (--target and --quick too)
     return 0
