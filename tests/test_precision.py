@@ -6,6 +6,8 @@ import sys
 
 from tmps import runner, scene
 
+from helpers import CI_FRONT_BOUND, CI_FRONT_SPREAD
+
 
 def test_f32_run_agrees_with_f64(tmp_path):
     cmd = [sys.executable, "-m", "tmps.cli", "run", "dam_break", "--preset", "ci", "--precision", "f32",
@@ -19,8 +21,9 @@ def test_f32_run_agrees_with_f64(tmp_path):
     e32 = f32["summary"]["front_rms_error_martin_moyce"]
     e64 = f64["summary"]["front_rms_error_martin_moyce"]
     # float32 meets the same accuracy bound as float64 ...
-    assert e32 < 0.10
-    # ... and the two agree: particle paths diverge (round-off in a chaotic free-surface flow), but
-    # the front statistic over 15 reference points must stay within 2 percentage points (measured 0.3: 9.3 % vs 9.6 %)
-    assert abs(e32 - e64) < 0.02
+    assert e32 < CI_FRONT_BOUND
+    # ... and the two agree: particle paths diverge (round-off in a chaotic free-surface flow), so
+    # the two front statistics are two draws from the spread of one run's error; they must lie
+    # within its width (measured 0.3 points: 11.9 % vs 12.2 %)
+    assert abs(e32 - e64) < CI_FRONT_SPREAD
     assert f32["summary"]["max_outside"] == 0

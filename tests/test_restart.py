@@ -47,6 +47,33 @@ def test_restart_matches_uninterrupted_run(tmp_path):
     np.testing.assert_allclose(t, read_series(tmp_path / "a" / "series.csv")["t"], rtol=1e-9)
 
 
+def test_output_times_do_not_change_the_trajectory(tmp_path):
+    # rows and frames are written at the first step at or past their times, never by shortening a
+    # step to land on one: sampling four times as often must leave the run's state bit for bit
+    # the same (with steps clipped to the sample times, the two runs took different steps)
+    sc = scene.load("dam_break")
+    base = {"output": {"vtu": False}, "run": {"max_steps": 60}}
+    runner.run(sc, sc.config("ci", [base]), tmp_path / "a", progress=False)
+    often = {"output": {"interval": 0.005, "series_interval": 0.000625}}
+    runner.run(sc, sc.config("ci", [base, often]), tmp_path / "b", progress=False)
+    ma, ida, xa = _final_state(tmp_path / "a")
+    mb, idb, xb = _final_state(tmp_path / "b")
+    assert ma["step"] == mb["step"] == 60 and ma["t"] == mb["t"]
+    np.testing.assert_array_equal(ida, idb)
+    np.testing.assert_array_equal(xa, xb)
+    ta, tb = (read_series(tmp_path / k / "series.csv")["t"] for k in "ab")
+    assert len(tb) > 2 * len(ta)  # the second run did sample more often
+
+
+def _slot_of(times, interval, dt_max):
+    """The output time k interval each written time belongs to, after checking it lies within
+    one step after it (-1 where it does not)."""
+    times = np.asarray(times)
+    k = np.floor(times / interval + 1e-9).astype(int)
+    late = times - k * interval
+    return np.where((late >= -1e-9) & (late < dt_max), k, -1)
+
+
 def _cli(*args, env=None):
     return [sys.executable, "-m", "tmps.cli", *args]
 
@@ -67,9 +94,13 @@ def test_sigkill_during_a_frame_write_resumes_without_gap_or_duplicate(tmp_path)
     assert frames == [f"{k:06d}.vtu" for k in range(6)]  # t = 0, 0.02, ..., 0.1: no gap
     pvd = (out / "particles.pvd").read_text()
     times = [float(s.split('"')[1]) for s in pvd.split("timestep=")[1:]]
-    np.testing.assert_allclose(times, np.arange(6) * 0.02, atol=1e-9)  # no duplicate
+    # each written at the first step at or past its time (a step of at most numerics.dt_max =
+    # 1 ms; t_end is landed on): one frame per 0.02 s, none duplicated
+    np.testing.assert_array_equal(_slot_of(times, 0.02, 1e-3), np.arange(6))
+    assert times[-1] == pytest.approx(0.1, abs=1e-12)
     t = read_series(out / "series.csv")["t"]
-    np.testing.assert_allclose(np.diff(t), 0.0025, rtol=1e-6)  # every series row once, none missing
+    np.testing.assert_array_equal(_slot_of(t, 0.0025, 1e-3), np.arange(len(t)))  # every row once
+    assert len(t) == 41  # t = 0 and one row per 2.5 ms to 0.1 s: none missing
     assert json.loads((out / "run.json").read_text())["status"] == "finished"
     assert not list(out.rglob("*.tmp"))  # the orphaned temporary file of the killed write is gone
 

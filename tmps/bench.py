@@ -811,14 +811,15 @@ def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]
     simulated time, to ``t_end``: a slow or noisy host then slows every row alike, where runs in
     sequence each meet their own stretch of it. Returns per row its stepping wall time (the
     measurements between steps left out), steps, mean CG iterations, list builds a step and the
-    scene's summary of its series (taken at the preset's series interval; the step is not clipped
-    to output times as in ``tmps run``, so a row's steps differ a little from its run's) and the
-    series itself.
+    scene's summary of its series and the series itself, sampled and ended as ``tmps run``
+    does (a row at the first step at or past each series time, the last steps landing on
+    ``t_end``), so a row takes its run's steps.
 
     Each simulation owns its fields (its SNode trees), so stepping them in turn gives each the
     state it would reach alone (``tests/test_agree.py`` checks that bit for bit)."""
     import taichi as ti
 
+    from .runner import land, next_time
     from .simulation import Simulation
 
     live = []
@@ -830,8 +831,10 @@ def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]
             live.append(dict(label=label, sim=sim, cfg=cfg, layout=layout, wall=0.0, steps=0, cg=0,
                              series=[sc.measure(sim)], next=cfg.output.series_interval))
         going = list(live)
+        eps = 1e-9 * max(1.0, t_end)
         while going:
             r = min(going, key=lambda r: r["sim"].t)
+            land(r["sim"], t_end)
             ti.sync()
             t0 = time.perf_counter()
             try:
@@ -844,10 +847,10 @@ def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]
             r["wall"] += time.perf_counter() - t0
             r["steps"] += 1
             r["cg"] += info["cg_iterations"]
-            if r["sim"].t >= r["next"] - 1e-12 or r["sim"].t >= t_end - 1e-12:
+            if r["sim"].t >= r["next"] - eps:
                 r["series"].append(sc.measure(r["sim"]))
-                r["next"] += r["cfg"].output.series_interval
-            if r["sim"].t >= t_end - 1e-12:
+                r["next"] = next_time(r["next"], r["cfg"].output.series_interval, r["sim"].t, eps)
+            if r["sim"].t >= t_end - eps:
                 going.remove(r)
             if progress is not None:
                 progress(min(x["sim"].t for x in live))

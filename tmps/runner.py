@@ -7,6 +7,12 @@ end, and on SIGINT/SIGTERM; ``resume=True`` continues from the newest
 checkpoint, rewinding the particle series and series.csv to it, so frames
 are neither duplicated nor skipped. A stability error keeps the last good
 checkpoint and records the reason in run.json.
+
+Series rows, frames and checkpoints are written at the first step at or past
+each of their times (a row records its own t): the step is never shortened to
+land on one, so the trajectory does not depend on the output settings, and no
+step is spent on them (clipping to the peer tank's 5 ms rows took 337 steps
+instead of 306). Only the last steps land on ``t_end``.
 """
 
 from __future__ import annotations
@@ -66,6 +72,22 @@ class _Signals:
             signal.signal(sig, old)
 
 
+def land(sim, t_end: float) -> None:
+    """Shorten the next step so that the last steps land on ``t_end``, none under half a step:
+    with less than two steps left, two halves of what is left, or all of it if under one."""
+    left = t_end - sim.t
+    if left < 2.0 * sim.dt:
+        sim.dt = left if left <= sim.dt else 0.5 * left
+
+
+def next_time(due: float, interval: float, t: float, eps: float) -> float:
+    """The first of ``due + k interval`` (k >= 1) after ``t``: the next output time once one is
+    written at ``t`` (a step longer than the interval passes several; each is written once)."""
+    while due <= t + eps:
+        due += interval
+    return due
+
+
 def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dict:
     """Run ``scene`` with ``cfg`` into ``out_dir`` (or continue it); returns the run.json contents."""
     out = OutputDir(out_dir)
@@ -115,27 +137,24 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
                 save()                                    # a failure before the first interval can resume too
             out.write_run_json(info)
             while sim.t < t_end - eps and not (cfg.run.max_steps and sim.step >= cfg.run.max_steps):
-                target = min(book["next_series"], t_end)
-                if target - sim.t < sim.dt:           # land exactly on the next sample time
-                    sim.dt = max(target - sim.t, 1e-3 * sim.dt)
+                land(sim, t_end)                      # the last steps land on t_end
                 step = sim.advance()
                 cg_total += step["cg_iterations"]
                 if bar is not None:
                     bar.update(step["dt"])
                     rate = (sim.step - steps0) / (time.perf_counter() - wall0)
                     bar.set_postfix(steps=sim.step, steps_s=f"{rate:.1f}", cg=step["cg_iterations"])
-                if sim.t >= book["next_series"] - eps:
+                if sim.t >= book["next_series"] - eps:  # the first step at or past a sample time
                     out.add_row(scene.measure(sim))
-                    book["next_series"] += out_cfg.series_interval
+                    book["next_series"] = next_time(book["next_series"], out_cfg.series_interval, sim.t, eps)
                 if sim.t >= book["next_frame"] - eps:
                     if out_cfg.vtu:
                         out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats)
                     out.flush_series()
-                    book["next_frame"] += out_cfg.interval
+                    book["next_frame"] = next_time(book["next_frame"], out_cfg.interval, sim.t, eps)
                 if sim.t >= book["next_ckpt"] - eps or time.perf_counter() - last_ckpt_wall > ck_cfg.wall_interval:
                     out.flush_series()
-                    while book["next_ckpt"] <= sim.t + eps:
-                        book["next_ckpt"] += ck_cfg.interval
+                    book["next_ckpt"] = next_time(book["next_ckpt"], ck_cfg.interval, sim.t, eps)
                     save()
                 if signals.caught:
                     out.flush_series()
