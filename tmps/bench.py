@@ -809,8 +809,10 @@ def bench_tradeoff(args) -> None:
 def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]:
     """Step one simulation per row in turn in one process, always the one furthest behind in
     simulated time, to ``t_end``: a slow or noisy host then slows every row alike, where runs in
-    sequence each meet their own stretch of it. Returns per row its stepping wall time (the
-    measurements between steps left out), steps, mean CG iterations, list builds a step and the
+    sequence each meet their own stretch of it. Returns per row its stepping wall time and the
+    simulated time it covers (the steps after the first, which compiles or loads the row's kernels
+    for its own fields; the measurements between steps left out), steps, mean CG iterations,
+    list builds a step and the
     scene's summary of its series and the series itself, sampled and ended as ``tmps run``
     does (a row at the first step at or past each series time, the last steps landing on
     ``t_end``), so a row takes its run's steps.
@@ -828,7 +830,7 @@ def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]
             cfg = sc.config(preset, [over, {"output": {"vtu": False}}])
             layout = sc.build(cfg)
             sim = Simulation(cfg, layout)
-            live.append(dict(label=label, sim=sim, cfg=cfg, layout=layout, wall=0.0, steps=0, cg=0,
+            live.append(dict(label=label, sim=sim, cfg=cfg, layout=layout, wall=0.0, t_timed=0.0, steps=0, cg=0,
                              series=[sc.measure(sim)], next=cfg.output.series_interval))
         going = list(live)
         eps = 1e-9 * max(1.0, t_end)
@@ -844,7 +846,9 @@ def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]
                 going.remove(r)
                 continue
             ti.sync()
-            r["wall"] += time.perf_counter() - t0
+            if r["steps"] > 0:  # the first step compiles (or loads) this row's kernels: not timed
+                r["wall"] += time.perf_counter() - t0
+                r["t_timed"] += info["dt"]
             r["steps"] += 1
             r["cg"] += info["cg_iterations"]
             if r["sim"].t >= r["next"] - eps:
@@ -856,7 +860,7 @@ def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]
                 progress(min(x["sim"].t for x in live))
         out = []
         for r in live:
-            row = dict(label=r["label"], steps=r["steps"], wall=r["wall"], t=r["sim"].t,
+            row = dict(label=r["label"], steps=r["steps"], wall=r["wall"], t=r["sim"].t, t_timed=r["t_timed"],
                        builds=r["sim"].neighbors.builds / max(r["steps"], 1), cg=r["cg"] / max(r["steps"], 1))
             if "failed" in r:
                 row["failed"] = r["failed"]
@@ -897,7 +901,8 @@ def bench_interleave(args) -> None:
     base = next((r for r in res if "failed" not in r), None)
     lines = [f"The peer tank (`dam_break --preset peer`) to t = {t_end:g} s, f64, one simulation per row stepped in "
              "turn in one process (the one furthest behind in simulated time next), so the host's noise falls on "
-             "every row alike. Wall time: the steps alone (no output, no compilation).", "",
+             "every row alike. Wall time: the steps alone after each row's first, which compiles or loads its kernels "
+             "(no output).", "",
              "| setting | steps | stepping wall s | ms a step | sim s per wall h | mean CG it | builds a step | "
              "front RMS err vs M&M | speed against the first row |", "|---|---|---|---|---|---|---|---|---|"]
     for r in res:
@@ -905,9 +910,9 @@ def bench_interleave(args) -> None:
             lines.append(f"| {r['label']} | failed at t = {r['t']:.3f} s: {r['failed'].replace('|', '/')} ||||||||")
             continue
         err = r["summary"]["front_rms_error_martin_moyce"]
-        lines.append(f"| {r['label']} | {r['steps']} | {r['wall']:.1f} | {1e3 * r['wall'] / r['steps']:.0f} | "
-                     f"{r['t'] / r['wall'] * 3600:.3g} | {r['cg']:.1f} | {r['builds']:.2f} | {100 * err:.1f} % | "
-                     f"{base['wall'] / r['wall']:.2f}x |")
+        lines.append(f"| {r['label']} | {r['steps']} | {r['wall']:.1f} | {1e3 * r['wall'] / max(r['steps'] - 1, 1):.0f} | "
+                     f"{r['t_timed'] / r['wall'] * 3600:.3g} | {r['cg']:.1f} | {r['builds']:.2f} | {100 * err:.1f} % | "
+                     f"{(r['t_timed'] / r['wall']) / (base['t_timed'] / base['wall']):.2f}x |")
     append(args.file, "Settings stepped in turn", lines, args.arch)
 
 

@@ -12,7 +12,8 @@ Series rows, frames and checkpoints are written at the first step at or past
 each of their times (a row records its own t): the step is never shortened to
 land on one, so the trajectory does not depend on the output settings, and no
 step is spent on them (clipping to the peer tank's 5 ms rows took 337 steps
-instead of 306). Only the last steps land on ``t_end``.
+instead of 306 for the lean set, and 1.06x its wall time stepped in turn, at
+12.5 % against 12.6 % front error). Only the last steps land on ``t_end``.
 """
 
 from __future__ import annotations
