@@ -659,6 +659,10 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, lean at cg_compression 1e-4 (DFSPH's 0.01 %)", {"numerics": _LEAN_DFSPH_STOP}),
                  ("d 10 mm, lean at courant 0.5, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.5}}),
+                 # a longer step: the Courant guard stopped it at t = 0.171 s (2026-12-17), the top speed
+                 # from at most 3.0 m/s (dt at dt_max = 2 ms) to 5.33 m/s in one step
+                 ("d 10 mm, lean at courant 0.6, cg_compression 1e-4",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6}}),
                  ("d 15 mm (defaults)", {"numerics": {"spacing": 0.015}}),
                  ("d 15 mm, courant 0.4, cg_tol 1e-3", {"numerics": {"spacing": 0.015, **_QUICKER}}),
                  ("d 15 mm, lean", {"numerics": {"spacing": 0.015, **_LEAN}}),
