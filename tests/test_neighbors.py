@@ -34,7 +34,8 @@ def cloud(rng, lo, hi, n):
 
 
 @pytest.mark.parametrize("grid_name,reach", [("dense", 1), ("dense", 2), ("sparse", 1), ("sparse", 2)])
-def test_neighbor_list_equals_brute_force(grid_name, reach):
+@pytest.mark.parametrize("near", [0.6, 1.0])  # 1.0: the near radius is the list's, rows stored unsplit
+def test_neighbor_list_equals_brute_force(grid_name, reach, near):
     rng = np.random.default_rng(7)
     lo, hi, r = (0.0, 0.0, 0.0), (1.0, 0.6, 0.4), 0.07
     x = cloud(rng, lo, hi, 1500)
@@ -45,7 +46,7 @@ def test_neighbor_list_equals_brute_force(grid_name, reach):
     grid = GRIDS[grid_name](GridSpec(lo, hi, r, reach), len(x))
     grid.bin(p)
     nl = NeighborList(len(x), 10, width=4)  # deliberately too small: the rows and the list must grow
-    nl.build(grid, p, r, 0.6 * r)
+    nl.build(grid, p, r, near * r)
     start, j = nl.to_csr(p.n)
     near_end = nl.near_end.to_numpy()[: p.n]
     a = p.to_numpy(("x", "id", "kind"))
@@ -58,11 +59,14 @@ def test_neighbor_list_equals_brute_force(grid_name, reach):
     assert got == want
     assert len(j) == len(want)
     # each row lists its neighbours within r_near first, then the rest: the near kernels read a prefix
+    # (with r_near = r, the whole row)
     xs = a["x"]
     for i in range(p.n):
         dist = np.linalg.norm(xs[j[start[i]:start[i + 1]]] - xs[i], axis=1)
         k = near_end[i] - start[i]
-        assert (dist[:k] < 0.6 * r).all() and (dist[k:] >= 0.6 * r).all()
+        assert (dist[:k] < near * r).all() and (dist[k:] >= near * r).all()
+    if near == 1.0:
+        np.testing.assert_array_equal(near_end, start[1:])
     for obj in (nl, grid, p):
         obj.destroy()
 

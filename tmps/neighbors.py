@@ -153,23 +153,33 @@ def _dest_dense(n: ti.i32, ncell: ti.i32, cell: ti.template(), rank: ti.template
 
 
 @ti.func
-def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m):
-    """Store neighbour j of a row in the order found, tagged ``2 j + near`` (near: within
-    sqrt(r2_near)), while the row fits its padding; returns the row's new (near, total) counts.
-    The tag is branch-free: only "within r2 or not" is a branch (as a second unpredictable
-    branch the near/far test took a count-only probe of the peer tank's rows from 46 to 59 ms;
-    in the whole search the gain was within machine noise); :func:`_compact` sorts near first.
+def _keep(pad, base, width, r2ij, r2, r2_near, j, mn, m, split: ti.template()):
+    """Store neighbour j of a row in the order found while the row fits its padding; returns the
+    row's new (near, total) counts. With ``split`` (a near radius sqrt(r2_near) shorter than the
+    list's) each entry is tagged ``2 j + near`` and :func:`_compact` puts the near ones first;
+    without, every entry is near and stored as it is. The tag is branch-free: only "within r2 or
+    not" is a branch (as a second unpredictable branch the near/far test took a count-only probe
+    of the peer tank's rows from 46 to 59 ms; in the whole search the gain was within machine
+    noise).
 
     A keep with no branch at all (every candidate written to the next slot, the slot advanced by
     the within-r2 bit) was tried and measured by hand (same lists built both ways, alternating,
     in one process): 1.0-1.24x on the peer tank's flow and the channel's paper preset, but
     0.85-0.91x on the regular lattices of ``tmps bench grid`` (and of every scene's first step),
-    where this branch predicts well; a few per cent of a step at best, not uniform, so not taken."""
+    where this branch predicts well; a few per cent of a step at best, not uniform, so not taken.
+    Nor was a split row stored from both ends (near from the front, far from the back, so the
+    compaction only copies two blocks): the same rows, the compaction 1.8x faster but the pair
+    kernel 0.85x (the lean peer tank, medians of 28 alternating builds, by hand, 2026-12-17)."""
     if r2ij < r2:
-        near = ti.select(r2ij < r2_near, 1, 0)
-        if m < width:
-            pad[base + m] = 2 * j + near
-        mn += near
+        if ti.static(split):
+            near = ti.select(r2ij < r2_near, 1, 0)
+            if m < width:
+                pad[base + m] = 2 * j + near
+            mn += near
+        else:
+            if m < width:
+                pad[base + m] = j
+            mn += 1
         m += 1
     return mn, m
 
@@ -202,7 +212,8 @@ def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
 
 
 @ti.func
-def _row_columns(i, xi, ci, dyn, cells, dims, reach: ti.template(), pad, base, width, r2, r2_near):
+def _row_columns(i, xi, ci, dyn, cells, dims, reach: ti.template(), pad, base, width, r2, r2_near,
+                 split: ti.template()):
     """Row i on the dense grid: particles are sorted by cell with z fastest, so the
     ``2 reach + 1`` cells of one (x, y) column are one contiguous slot range."""
     m = 0
@@ -216,12 +227,13 @@ def _row_columns(i, xi, ci, dyn, cells, dims, reach: ti.template(), pad, base, w
             last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
             for j in range(first, last):
                 if j != i:
-                    mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
+                    mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m, split)
     return mn, m
 
 
 @ti.func
-def _row_lists(i, xi, ci, dyn, lists, dims, reach: ti.template(), pad, base, width, r2, r2_near):
+def _row_lists(i, xi, ci, dyn, lists, dims, reach: ti.template(), pad, base, width, r2, r2_near,
+               split: ti.template()):
     """Row i on the sparse grid: the per-cell lists of the ``(2 reach + 1)^3`` cells."""
     m = 0
     mn = 0
@@ -231,17 +243,18 @@ def _row_lists(i, xi, ci, dyn, lists, dims, reach: ti.template(), pad, base, wid
             for k in range(ti.length(lists.parent(), c)):
                 j = lists[c[0], c[1], c[2], k]
                 if j != i:
-                    mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m)
+                    mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m, split)
     return mn, m
 
 
 @ti.kernel
 def _pairs(dense: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), cells: ti.template(),
            movers: ti.template(), skip_idle: ti.i32, r2: float, r2_near: float, lo: f64x3, inv_h: float,
-           dims: ivec3, reach: ti.template(), width: ti.i32, nb_count: ti.template(), nb_near: ti.template(),
-           pad: ti.template()) -> ti.i32:
-    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]``, tagged near
-    (within sqrt(r2_near)) or not (see :func:`_keep`), while the row fits its ``width``; their
+           dims: ivec3, reach: ti.template(), split: ti.template(), width: ti.i32, nb_count: ti.template(),
+           nb_near: ti.template(), pad: ti.template()) -> ti.i32:
+    """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]``, with ``split``
+    tagged near (within sqrt(r2_near)) or not (see :func:`_keep`), while the row fits its
+    ``width``; their
     numbers into ``nb_count`` and ``nb_near``; returns the longest row.
 
     ``dense``: ``cells`` are the dense grid's cell starts (``(2 reach + 1)^2`` slot ranges a
@@ -264,9 +277,9 @@ def _pairs(dense: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.templat
                 skip = _idle_wall(info, movers, i, ci, dims, reach)
         if not skip:
             if ti.static(dense):
-                mn, m = _row_columns(i, xi, ci, dyn, cells, dims, reach, pad, base, width, r2, r2_near)
+                mn, m = _row_columns(i, xi, ci, dyn, cells, dims, reach, pad, base, width, r2, r2_near, split)
             else:
-                mn, m = _row_lists(i, xi, ci, dyn, cells, dims, reach, pad, base, width, r2, r2_near)
+                mn, m = _row_lists(i, xi, ci, dyn, cells, dims, reach, pad, base, width, r2, r2_near, split)
         nb_count[i] = m
         nb_near[i] = mn
         ti.atomic_max(longest, m)
@@ -309,7 +322,8 @@ class DenseGrid:
     def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
         return int(_pairs(True, p.n, p.dyn, p.info, self.start, self.movers, int(skip_idle), r_list * r_list,
-                          r_near * r_near, lo, inv_h, dims, self.spec.reach, nl.width, nl.count, nl.near, nl.pad))
+                          r_near * r_near, lo, inv_h, dims, self.spec.reach, r_near < r_list, nl.width, nl.count,
+                          nl.near, nl.pad))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -383,7 +397,8 @@ class SparseGrid:
     def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
         return int(_pairs(False, p.n, p.dyn, p.info, self.lists, self.lists, 0, r_list * r_list,
-                          r_near * r_near, lo, inv_h, dims, self.spec.reach, nl.width, nl.count, nl.near, nl.pad))
+                          r_near * r_near, lo, inv_h, dims, self.spec.reach, r_near < r_list, nl.width, nl.count,
+                          nl.near, nl.pad))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -412,20 +427,27 @@ def _mark_built(n: ti.i32, dyn: ti.template(), x_built: ti.template()):
 
 @ti.kernel
 def _compact(n: ti.i32, count: ti.template(), near: ti.template(), start: ti.template(), pad: ti.template(),
-             width: ti.i32, j: ti.template(), near_end: ti.template()):
-    """Copy each padded row to its CSR slots, its near neighbours first: a stable partition by the
-    tag bit, branch-free (each entry goes to the next near or the next far slot by a select)."""
+             width: ti.i32, j: ti.template(), near_end: ti.template(), split: ti.template()):
+    """Copy each padded row to its CSR slots. With ``split`` (tagged entries, :func:`_keep`) the
+    near ones first: a stable partition by the tag bit, branch-free (each entry goes to the next
+    near or the next far slot by a select); without, a plain copy, which LLVM vectorises (on the
+    lean peer tank, whose list and near radii are one, 8.0 against 17.7 ms, best of 28
+    alternating builds, by hand, 2026-12-17)."""
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         base = i * width
-        a = start[i]             # next near slot
-        b = start[i] + near[i]   # next far slot
-        for m in range(count[i]):
-            v = pad[base + m]
-            tag = v & 1
-            j[ti.select(tag == 1, a, b)] = v >> 1
-            a += tag
-            b += 1 - tag
+        a = start[i]
+        if ti.static(split):
+            b = start[i] + near[i]   # next far slot
+            for m in range(count[i]):
+                v = pad[base + m]
+                tag = v & 1
+                j[ti.select(tag == 1, a, b)] = v >> 1
+                a += tag
+                b += 1 - tag
+        else:
+            for m in range(count[i]):
+                j[a + m] = pad[base + m]
         near_end[i] = start[i] + near[i]
 
 
@@ -498,7 +520,8 @@ class NeighborList:
         total = int(self.start[p.n])
         if total > self.slots:
             self._alloc_slots(int(total * 1.25) + 1)
-        _compact(p.n, self.count, self.near, self.start, self.pad, self.width, self.j, self.near_end)
+        _compact(p.n, self.count, self.near, self.start, self.pad, self.width, self.j, self.near_end,
+                 r_near < r_list)
         self.total = total
         return total
 
