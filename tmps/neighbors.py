@@ -254,8 +254,7 @@ def _pairs(dense: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.templat
            nb_near: ti.template(), pad: ti.template()) -> ti.i32:
     """One pass: each row's neighbours within sqrt(r2) into ``pad[i * width ..]``, with ``split``
     tagged near (within sqrt(r2_near)) or not (see :func:`_keep`), while the row fits its
-    ``width``; their
-    numbers into ``nb_count`` and ``nb_near``; returns the longest row.
+    ``width``; their numbers into ``nb_count`` and ``nb_near``; returns the longest row.
 
     ``dense``: ``cells`` are the dense grid's cell starts (``(2 reach + 1)^2`` slot ranges a
     particle), else the sparse grid's per-cell lists (``movers`` unused). Dummies get no row;
@@ -431,8 +430,8 @@ def _compact(n: ti.i32, count: ti.template(), near: ti.template(), start: ti.tem
     """Copy each padded row to its CSR slots. With ``split`` (tagged entries, :func:`_keep`) the
     near ones first: a stable partition by the tag bit, branch-free (each entry goes to the next
     near or the next far slot by a select); without, a plain copy, which LLVM vectorises (on the
-    lean peer tank, whose list and near radii are one, 8.0 against 17.7 ms, best of 28
-    alternating builds, by hand, 2026-12-17)."""
+    lean peer tank, whose list and near radii are one, 8.0 against 13.8 ms, medians of 28
+    alternating builds in one process, by hand, 2026-12-17)."""
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         base = i * width
