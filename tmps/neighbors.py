@@ -318,10 +318,10 @@ class DenseGrid:
         reorder(p.n, p.dyn, p.info, p.dyn_sorted, p.info_sorted, p.nd, p.surface, p.nd_sorted,
                 p.surface_sorted, self.dest)
 
-    def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
+    def pairs(self, p, r_list: float, r_near: float, split: bool, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
         return int(_pairs(True, p.n, p.dyn, p.info, self.start, self.movers, int(skip_idle), r_list * r_list,
-                          r_near * r_near, lo, inv_h, dims, self.spec.reach, r_near < r_list, nl.width, nl.count,
+                          r_near * r_near, lo, inv_h, dims, self.spec.reach, split, nl.width, nl.count,
                           nl.near, nl.pad))
 
     def destroy(self) -> None:
@@ -393,10 +393,10 @@ class SparseGrid:
         _rank_sparse(p.n, p.dyn, self.lists, self.rank, lo, inv_h, dims)   # index order in each cell:
         _place_sparse(p.n, p.dyn, self.lists, self.rank, lo, inv_h, dims)  # the same on any thread count
 
-    def pairs(self, p, r_list: float, r_near: float, nl, skip_idle: bool) -> int:
+    def pairs(self, p, r_list: float, r_near: float, split: bool, nl, skip_idle: bool) -> int:
         lo, inv_h, dims = self.spec.args()
         return int(_pairs(False, p.n, p.dyn, p.info, self.lists, self.lists, 0, r_list * r_list,
-                          r_near * r_near, lo, inv_h, dims, self.spec.reach, r_near < r_list, nl.width, nl.count,
+                          r_near * r_near, lo, inv_h, dims, self.spec.reach, split, nl.width, nl.count,
                           nl.near, nl.pad))
 
     def destroy(self) -> None:
@@ -511,16 +511,16 @@ class NeighborList:
         ``skip_idle``: no rows for idle wall particles (dense grid only; see ``_pairs``).
         """
         r_near = r_list if r_near is None else min(r_near, r_list)
-        longest = grid.pairs(p, r_list, r_near, self, skip_idle)
+        split = r_near < r_list  # rows tagged near/far and partitioned, else stored as found
+        longest = grid.pairs(p, r_list, r_near, split, self, skip_idle)
         if longest > self.width:  # a row overflowed its padding: widen and search again
             self._alloc_pad(int(longest * 1.25) + 1)
-            grid.pairs(p, r_list, r_near, self, skip_idle)
+            grid.pairs(p, r_list, r_near, split, self, skip_idle)
         exclusive_scan(self.count, p.n, self.start, self.sums)
         total = int(self.start[p.n])
         if total > self.slots:
             self._alloc_slots(int(total * 1.25) + 1)
-        _compact(p.n, self.count, self.near, self.start, self.pad, self.width, self.j, self.near_end,
-                 r_near < r_list)
+        _compact(p.n, self.count, self.near, self.start, self.pad, self.width, self.j, self.near_end, split)
         self.total = total
         return total
 
