@@ -20,6 +20,19 @@ def pytest_configure(config):
     backend.init("cpu", PRECISION)
 
 
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist's own hook reads the groups
+def pytest_collection_modifyitems(config, items):
+    """Tests that share a module-scoped fixture run in one worker (``--dist loadgroup``, set in
+    pyproject.toml): dealt freely, two workers each built such a fixture (the settled tank, the
+    channel's 1 s run), up to two minutes of CPU each; every other test is dealt one by one."""
+    for item in items:
+        for name in item.fixturenames:
+            defs = item._fixtureinfo.name2fixturedefs.get(name)
+            if defs and defs[-1].scope == "module":
+                item.add_marker(pytest.mark.xdist_group(f"{item.module.__name__}.{name}"))
+                break
+
+
 @pytest.fixture
 def precision():
     return PRECISION

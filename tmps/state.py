@@ -114,23 +114,8 @@ class Particles:
         m = len(x)
         if m > self.capacity:
             raise ValueError(f"{m} particles exceed the capacity {self.capacity}")
-        cap = self.capacity
-
-        def pad(a, shape, dtype):
-            out = np.zeros((cap, *shape), dtype=dtype)
-            if a is not None:
-                out[:m] = a
-            return out
-
-        fdt = np.float64 if ti.lang.impl.get_runtime().default_fp == ti.f64 else np.float32
-        self.dyn.x.from_numpy(pad(x, (3,), fdt))
-        self.dyn.v.from_numpy(pad(v, (3,), fdt))
-        self.dyn.p.from_numpy(pad(pressure, (), fdt))
-        self.info.kind.from_numpy(pad(kind, (), np.int32))
-        self.info.normal.from_numpy(pad(normal, (3,), fdt))
-        self.info.id.from_numpy(pad(np.arange(m) if ids is None else ids, (), np.int32))
-        self.info.body.from_numpy(pad(np.full(m, -1) if body is None else body, (), np.int32))
-        self.info.offset.from_numpy(pad(offset, (3,), fdt))
+        _put(0, m, self.capacity, *_rows(x, kind, np.arange(m) if ids is None else ids, v, normal, body,
+                                          offset, pressure), self.dyn, self.info)
         self.n = m
         self.touch()
 
@@ -143,13 +128,7 @@ class Particles:
             raise ValueError(f"{self.n} + {m} particles exceed the capacity {self.capacity}")
         if m == 0:
             return
-        z3 = np.zeros((m, 3))
-        _append(self.n, m, np.ascontiguousarray(x, np.float64),
-                np.ascontiguousarray(z3 if v is None else v, np.float64),
-                np.ascontiguousarray(kind, np.int32), np.ascontiguousarray(ids, np.int32),
-                np.ascontiguousarray(z3 if normal is None else normal, np.float64),
-                np.ascontiguousarray(np.full(m, -1) if body is None else body, np.int32),
-                np.ascontiguousarray(z3 if offset is None else offset, np.float64), self.dyn, self.info)
+        _put(self.n, m, self.n + m, *_rows(x, kind, ids, v, normal, body, offset), self.dyn, self.info)
         self.n += m
         self.touch()
 
@@ -188,21 +167,52 @@ class Particles:
             self._tree = None
 
 
+def _rows(x, kind, ids, v=None, normal=None, body=None, offset=None, pressure=None) -> tuple:
+    """The per-particle arrays `_put` reads, contiguous and typed, the absent ones filled (zero
+    velocity, normal, offset and pressure; body -1); one row at least, since a kernel takes no
+    empty array."""
+    m = len(x)
+    rows = max(m, 1)
+
+    def arr(a, shape, dtype, fill=0):
+        out = np.full((rows, *shape), fill, dtype)
+        if a is not None and m:
+            out[:m] = np.asarray(a).reshape(m, *shape)
+        return out
+
+    return (arr(x, (3,), np.float64), arr(v, (3,), np.float64), arr(pressure, (), np.float64),
+            arr(kind, (), np.int32), arr(ids, (), np.int32), arr(normal, (3,), np.float64),
+            arr(body, (), np.int32, -1), arr(offset, (3,), np.float64))
+
+
 @ti.kernel
-def _append(start: ti.i32, m: ti.i32, x: ti.types.ndarray(), v: ti.types.ndarray(), kind: ti.types.ndarray(),
-            ids: ti.types.ndarray(), normal: ti.types.ndarray(), body: ti.types.ndarray(),
-            offset: ti.types.ndarray(), dyn: ti.template(), info: ti.template()):
-    for k in range(m):
-        i = start + k
-        for a in ti.static(range(3)):
-            dyn[i].x[a] = x[k, a]
-            dyn[i].v[a] = v[k, a]
-            info[i].normal[a] = normal[k, a]
-            info[i].offset[a] = offset[k, a]
-        dyn[i].p = 0.0
-        info[i].kind = kind[k]
-        info[i].id = ids[k]
-        info[i].body = body[k]
+def _put(start: ti.i32, m: ti.i32, end: ti.i32, x: ti.types.ndarray(), v: ti.types.ndarray(),
+         p: ti.types.ndarray(), kind: ti.types.ndarray(), ids: ti.types.ndarray(), normal: ti.types.ndarray(),
+         body: ti.types.ndarray(), offset: ti.types.ndarray(), dyn: ti.template(), info: ti.template()):
+    """Slots start .. start+m-1 from the arrays' rows 0 .. m-1, and start+m .. end-1 zeroed: one
+    kernel for `load` and `append`, where a ``from_numpy`` a field compiled eight (about 1 s of a
+    simulation's start on 2 cores)."""
+    for i in range(start, end):
+        k = i - start
+        if k < m:
+            for a in ti.static(range(3)):
+                dyn[i].x[a] = x[k, a]
+                dyn[i].v[a] = v[k, a]
+                info[i].normal[a] = normal[k, a]
+                info[i].offset[a] = offset[k, a]
+            dyn[i].p = p[k]
+            info[i].kind = kind[k]
+            info[i].id = ids[k]
+            info[i].body = body[k]
+        else:
+            dyn[i].x = ti.Vector([0.0, 0.0, 0.0])
+            dyn[i].v = ti.Vector([0.0, 0.0, 0.0])
+            dyn[i].p = 0.0
+            info[i].normal = ti.Vector([0.0, 0.0, 0.0])
+            info[i].offset = ti.Vector([0.0, 0.0, 0.0])
+            info[i].kind = 0
+            info[i].id = 0
+            info[i].body = 0
 
 
 @ti.kernel
