@@ -87,6 +87,13 @@ INFO = ("id", "cls", "alive", "count", "mass", "inv_inertia")
 LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit")
 
 
+def _no_rows(f) -> np.ndarray:
+    """``f.to_numpy()[:0]`` without the kernel a field's ``to_numpy`` compiles (one a field: a
+    scene without gravel writes its empty body arrays into every checkpoint)."""
+    shape = () if not hasattr(f, "n") else ((f.n,) if f.ndim == 1 else (f.n, f.m))
+    return np.zeros((0, *shape), ti.lang.util.to_numpy_type(f.dtype))
+
+
 def body_types():
     vec3 = ti.types.vector(3, float)
     vec4 = ti.types.vector(4, float)
@@ -175,12 +182,17 @@ class Bodies:
         for prefix, struct, names in (("state", self.state, STATE), ("info", self.info, INFO),
                                       ("log", self.log, LOG)):
             for name in names:
-                out[f"{prefix}_{name}"] = getattr(struct, name).to_numpy()[: self.used]
+                f = getattr(struct, name)
+                out[f"{prefix}_{name}"] = f.to_numpy()[: self.used] if self.used else _no_rows(f)
         return out
 
     def load(self, arrays: dict, used: int, next_id: int) -> None:
         if used > self.capacity:
             raise ValueError(f"{used} bodies exceed the capacity {self.capacity}")
+        if used == 0 and self.used == 0:  # nothing to write: the fields are as built (no kernels to compile)
+            self.next_id = int(next_id)
+            self.added(arrays["info_count"])
+            return
         for prefix, struct, names in (("state", self.state, STATE), ("info", self.info, INFO),
                                       ("log", self.log, LOG)):
             for name in names:

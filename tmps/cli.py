@@ -178,7 +178,7 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
     p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "order", "columns", "channel", "tradeoff",
-                                    "interleave", "agree", "device", "all"),
+                                    "interleave", "agree", "startup", "device", "all"),
                    help="which benchmark")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")

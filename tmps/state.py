@@ -148,23 +148,49 @@ class Particles:
 
     def to_numpy(self, names=("x", "v", "p", "id", "kind", "normal", "nd")) -> dict[str, np.ndarray]:
         """Live particles' arrays by name (``x v p`` dynamic, ``id kind normal body offset`` static,
-        ``nd surface`` work)."""
+        ``nd surface x_built`` work). Those in ``GATHERED`` come from one kernel, which fills all of
+        them at once (a field's own ``to_numpy`` compiles a kernel for each field); any other
+        field of this class by its own ``to_numpy``."""
         n = self.n
-        out = {}
-        for name in names:
-            if name in ("x", "v", "p"):
-                f = getattr(self.dyn, name)
-            elif name in ("id", "kind", "normal", "body", "offset"):
-                f = getattr(self.info, name)
-            else:
-                f = getattr(self, name)
-            out[name] = f.to_numpy()[:n]
-        return out
+        fdt = np.float64 if ti.lang.impl.get_runtime().default_fp == ti.f64 else np.float32
+        every = {name: np.zeros((n, 3) if name in _VECTORS else n, fdt if name in _FLOATS else np.int32)
+                 for name in GATHERED}
+        if n:
+            _get(n, self.dyn, self.info, self.nd, self.surface, self.x_built, *every.values())
+        return {name: every[name] if name in every else getattr(self, name).to_numpy()[:n] for name in names}
 
     def destroy(self) -> None:
         if self._tree is not None:
             self._tree.destroy()
             self._tree = None
+
+
+#: the arrays `Particles.to_numpy` gathers in one kernel (`_get`), in `_get`'s order
+GATHERED = ("x", "v", "p", "id", "kind", "normal", "body", "offset", "nd", "surface", "x_built")
+_VECTORS = ("x", "v", "normal", "offset", "x_built")
+_FLOATS = _VECTORS + ("p", "nd")
+
+
+@ti.kernel
+def _get(n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(), surface: ti.template(),
+         x_built: ti.template(), x: ti.types.ndarray(), v: ti.types.ndarray(), p: ti.types.ndarray(),
+         ids: ti.types.ndarray(), kind: ti.types.ndarray(), normal: ti.types.ndarray(),
+         body: ti.types.ndarray(), offset: ti.types.ndarray(), nd_out: ti.types.ndarray(),
+         surface_out: ti.types.ndarray(), x_built_out: ti.types.ndarray()):
+    """Slots 0 .. n-1 into the arrays of `GATHERED`."""
+    for i in range(n):
+        for a in ti.static(range(3)):
+            x[i, a] = dyn[i].x[a]
+            v[i, a] = dyn[i].v[a]
+            normal[i, a] = info[i].normal[a]
+            offset[i, a] = info[i].offset[a]
+            x_built_out[i, a] = x_built[i][a]
+        p[i] = dyn[i].p
+        ids[i] = info[i].id
+        kind[i] = info[i].kind
+        body[i] = info[i].body
+        nd_out[i] = nd[i]
+        surface_out[i] = surface[i]
 
 
 def _rows(x, kind, ids, v=None, normal=None, body=None, offset=None, pressure=None) -> tuple:
