@@ -216,8 +216,8 @@ def _put(start: ti.i32, m: ti.i32, end: ti.i32, x: ti.types.ndarray(), v: ti.typ
          p: ti.types.ndarray(), kind: ti.types.ndarray(), ids: ti.types.ndarray(), normal: ti.types.ndarray(),
          body: ti.types.ndarray(), offset: ti.types.ndarray(), dyn: ti.template(), info: ti.template()):
     """Slots start .. start+m-1 from the arrays' rows 0 .. m-1, and start+m .. end-1 zeroed: one
-    kernel for `load` and `append`, where a ``from_numpy`` a field compiled eight (about 1 s of a
-    simulation's start on 2 cores)."""
+    kernel for `load` and `append`, where ``from_numpy`` compiled one kernel for each of the eight
+    fields (about 1 s of a simulation's start on 2 cores)."""
     for i in range(start, end):
         k = i - start
         if k < m:
