@@ -60,3 +60,39 @@ def test_defaults_and_capacity():
         assert p.n == 0 and p.to_numpy(("x",))["x"].shape == (0, 3)
     finally:
         p.destroy()
+
+
+def test_struct_members_travel_through_one_table_and_back(precision):
+    # `tmps.hostio` packs every member of a struct field (scalars, vectors, matrices; float and
+    # int32) into one float64 table: read must equal each member's own to_numpy, and a write of
+    # what was read must give back the same bits, with the rows past m set to the fill
+    import taichi as ti
+
+    from tmps import hostio
+
+    S = ti.types.struct(c=ti.types.vector(3, float), k=ti.i32, m=ti.types.matrix(3, 3, float), s=float)
+    fb = ti.FieldsBuilder()
+    a = S.field(layout=ti.Layout.SOA)
+    fb.dense(ti.i, 6).place(a)
+    tree = fb.finalize()
+    try:
+        rng = np.random.default_rng(5)
+        a.c.from_numpy(rng.normal(size=(6, 3)))
+        a.k.from_numpy(rng.integers(-2**31, 2**31 - 1, 6).astype(np.int32))  # the int32 range's ends
+        a.m.from_numpy(rng.normal(size=(6, 3, 3)))
+        a.s.from_numpy(rng.normal(size=6))
+        own = {name: getattr(a, name).to_numpy() for name in ("c", "k", "m", "s")}
+        got = hostio.read(a, 4)
+        for name, ref in own.items():
+            assert got[name].dtype == ref.dtype and got[name].shape == (4, *ref.shape[1:])
+            np.testing.assert_array_equal(got[name], ref[:4])
+        none = hostio.read(a, 0)  # no kernel, the same types and shapes
+        assert all(none[name].dtype == own[name].dtype and none[name].shape == (0, *own[name].shape[1:])
+                   for name in own)
+        hostio.write(a, got, 4, 6, fill={"k": -1})
+        for name, ref in own.items():
+            back = getattr(a, name).to_numpy()
+            np.testing.assert_array_equal(back[:4], ref[:4])
+            assert (back[4:] == (-1 if name == "k" else 0)).all()
+    finally:
+        tree.destroy()

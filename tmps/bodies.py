@@ -70,6 +70,7 @@ is pushed back out along the mean normal and loses its velocity into the wall.
 import numpy as np
 import taichi as ti
 
+from . import hostio
 from .errors import TmpsError
 from .gravel import CLASSES as GRAVEL_CLASSES
 from .mps.operators import nearest_face
@@ -85,13 +86,6 @@ NOT_YET = -1e30  # u_out before the gravel has separated from the wall
 NO_HIT = (1 << 63) - 1  # work.hit_key when no wall particle is touched
 INFO = ("id", "cls", "alive", "count", "mass", "inv_inertia")
 LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit")
-
-
-def _no_rows(f) -> np.ndarray:
-    """``f.to_numpy()[:0]`` without the kernel a field's ``to_numpy`` compiles (one a field: a
-    scene without gravel writes its empty body arrays into every checkpoint)."""
-    shape = () if not hasattr(f, "n") else ((f.n,) if f.ndim == 1 else (f.n, f.m))
-    return np.zeros((0, *shape), ti.lang.util.to_numpy_type(f.dtype))
 
 
 def body_types():
@@ -177,13 +171,13 @@ class Bodies:
         return self.used > 0
 
     def to_numpy(self) -> dict[str, np.ndarray]:
-        """Every body array of the used slots, by ``state_``/``info_``/``log_`` name."""
+        """Every body array of the used slots, by ``state_``/``info_``/``log_`` name (one kernel a
+        struct, `tmps.hostio`; none while no body is used)."""
         out = {}
         for prefix, struct, names in (("state", self.state, STATE), ("info", self.info, INFO),
                                       ("log", self.log, LOG)):
-            for name in names:
-                f = getattr(struct, name)
-                out[f"{prefix}_{name}"] = f.to_numpy()[: self.used] if self.used else _no_rows(f)
+            got = hostio.read(struct, self.used)
+            out.update({f"{prefix}_{name}": got[name] for name in names})
         return out
 
     def load(self, arrays: dict, used: int, next_id: int) -> None:
@@ -195,12 +189,8 @@ class Bodies:
             return
         for prefix, struct, names in (("state", self.state, STATE), ("info", self.info, INFO),
                                       ("log", self.log, LOG)):
-            for name in names:
-                f = getattr(struct, name)
-                full = f.to_numpy()
-                full[:used] = arrays[f"{prefix}_{name}"]
-                full[used:] = 0 if name != "hit" else -1
-                f.from_numpy(full)
+            hostio.write(struct, {name: arrays[f"{prefix}_{name}"] for name in names}, used, self.capacity,
+                         fill={"hit": -1})
         self.used, self.next_id = int(used), int(next_id)
         self.added(arrays["info_count"])
 
