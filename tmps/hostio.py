@@ -26,34 +26,27 @@ def columns(struct) -> tuple[tuple, int]:
     return tuple(out), col
 
 
+def _components(struct) -> tuple:
+    """(member, column, element index) of every scalar component: () for a scalar, (a,) for a
+    vector's, (a, b) for a matrix's (row by row)."""
+    return tuple((name, col + k, idx) for name, col, shape in columns(struct)[0]
+                 for k, idx in enumerate(np.ndindex(*shape)))
+
+
 @ti.kernel
-def _pack(n: ti.i32, struct: ti.template(), table: ti.types.ndarray()):
+def _copy(n: ti.i32, struct: ti.template(), table: ti.types.ndarray(), pack: ti.template()):
+    """Slots 0 .. n-1: the members into the table (``pack``), or the table into the members."""
     for i in range(n):
-        for name, col, shape in ti.static(columns(struct)[0]):
+        for name, col, idx in ti.static(_components(struct)):
             f = ti.static(getattr(struct, name))
-            if ti.static(len(shape) == 0):
+            if ti.static(pack and len(idx) == 0):
                 table[i, col] = ti.cast(f[i], ti.f64)
-            elif ti.static(len(shape) == 1):
-                for a in ti.static(range(shape[0])):
-                    table[i, col + a] = ti.cast(f[i][a], ti.f64)
-            else:
-                for a, b in ti.static(ti.ndrange(shape[0], shape[1])):
-                    table[i, col + a * shape[1] + b] = ti.cast(f[i][a, b], ti.f64)
-
-
-@ti.kernel
-def _unpack(n: ti.i32, struct: ti.template(), table: ti.types.ndarray()):
-    for i in range(n):
-        for name, col, shape in ti.static(columns(struct)[0]):
-            f = ti.static(getattr(struct, name))
-            if ti.static(len(shape) == 0):
+            elif ti.static(pack):
+                table[i, col] = ti.cast(f[i][idx], ti.f64)
+            elif ti.static(len(idx) == 0):
                 f[i] = ti.cast(table[i, col], f.dtype)
-            elif ti.static(len(shape) == 1):
-                for a in ti.static(range(shape[0])):
-                    f[i][a] = ti.cast(table[i, col + a], f.dtype)
             else:
-                for a, b in ti.static(ti.ndrange(shape[0], shape[1])):
-                    f[i][a, b] = ti.cast(table[i, col + a * shape[1] + b], f.dtype)
+                f[i][idx] = ti.cast(table[i, col], f.dtype)
 
 
 def read(struct, n: int) -> dict[str, np.ndarray]:
@@ -62,7 +55,7 @@ def read(struct, n: int) -> dict[str, np.ndarray]:
     cols, width = columns(struct)
     table = np.zeros((max(n, 1), width))
     if n:
-        _pack(n, struct, table)
+        _copy(n, struct, table, True)
     out = {}
     for name, col, shape in cols:
         k = int(np.prod(shape, dtype=int))
@@ -80,4 +73,4 @@ def write(struct, arrays: dict, m: int, capacity: int, fill: dict | None = None)
         k = int(np.prod(shape, dtype=int))
         table[:m, col:col + k] = np.asarray(arrays[name]).reshape(m, k)
         table[m:, col:col + k] = (fill or {}).get(name, 0)
-    _unpack(capacity, struct, table)
+    _copy(capacity, struct, table, False)
