@@ -82,14 +82,15 @@ def test_struct_members_travel_through_one_table_and_back(precision):
         a.m.from_numpy(rng.normal(size=(6, 3, 3)))
         a.s.from_numpy(rng.normal(size=6))
         own = {name: getattr(a, name).to_numpy() for name in ("c", "k", "m", "s")}
-        got = hostio.read(a, 4)
+        members = hostio.members(a)
+        got = hostio.read(members, 4)
         for name, ref in own.items():
             assert got[name].dtype == ref.dtype and got[name].shape == (4, *ref.shape[1:])
             np.testing.assert_array_equal(got[name], ref[:4])
-        none = hostio.read(a, 0)  # no kernel, the same types and shapes
+        none = hostio.read(members, 0)  # no kernel, the same types and shapes
         assert all(none[name].dtype == own[name].dtype and none[name].shape == (0, *own[name].shape[1:])
                    for name in own)
-        hostio.write(a, got, 4, 6, fill={"k": -1})
+        hostio.write(members, got, 0, 4, 6, fill={"k": -1})
         for name, ref in own.items():
             back = getattr(a, name).to_numpy()
             np.testing.assert_array_equal(back[:4], ref[:4])

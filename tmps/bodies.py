@@ -118,6 +118,8 @@ class Bodies:
         self.work = Work.field(layout=ti.Layout.SOA)
         fb.dense(ti.i, self.capacity).place(self.state, self.info, self.log, self.work)
         self._tree = fb.finalize()
+        self._host = {"state": hostio.members(self.state), "info": hostio.members(self.info),
+                         "log": hostio.members(self.log)}  # host I/O (`tmps.hostio`), one kernel a struct
         self.info.alive.fill(0)
         self.log.hit.fill(-1)
         self.used = 0          # slots 0 .. used-1 have been handed out
@@ -174,9 +176,8 @@ class Bodies:
         """Every body array of the used slots, by ``state_``/``info_``/``log_`` name (one kernel a
         struct, `tmps.hostio`; none while no body is used)."""
         out = {}
-        for prefix, struct, names in (("state", self.state, STATE), ("info", self.info, INFO),
-                                      ("log", self.log, LOG)):
-            got = hostio.read(struct, self.used)
+        for prefix, names in (("state", STATE), ("info", INFO), ("log", LOG)):
+            got = hostio.read(self._host[prefix], self.used)
             out.update({f"{prefix}_{name}": got[name] for name in names})
         return out
 
@@ -187,10 +188,9 @@ class Bodies:
             self.next_id = int(next_id)
             self.added(arrays["info_count"])
             return
-        for prefix, struct, names in (("state", self.state, STATE), ("info", self.info, INFO),
-                                      ("log", self.log, LOG)):
-            hostio.write(struct, {name: arrays[f"{prefix}_{name}"] for name in names}, used, self.capacity,
-                         fill={"hit": -1})
+        for prefix, names in (("state", STATE), ("info", INFO), ("log", LOG)):
+            hostio.write(self._host[prefix], {name: arrays[f"{prefix}_{name}"] for name in names}, 0, used,
+                         self.capacity, fill={"hit": -1})
         self.used, self.next_id = int(used), int(next_id)
         self.added(arrays["info_count"])
 

@@ -32,6 +32,7 @@ from enum import IntEnum
 import numpy as np
 import taichi as ti
 
+from . import hostio
 from .scan import block_count, exclusive_scan
 
 
@@ -97,6 +98,9 @@ class Particles:
         fb.dense(ti.i, self.capacity + 1).place(self.slot)
         fb.dense(ti.i, block_count(self.capacity) + 1).place(self.slot_sums)
         self._tree = fb.finalize()
+        # host I/O (`tmps.hostio`): what load and append write, what to_numpy reads in one kernel
+        self._loaded = hostio.members(self.dyn) + hostio.members(self.info)
+        self._gathered = self._loaded + (("nd", self.nd), ("surface", self.surface), ("x_built", self.x_built))
         self.n = 0
         self.version = 0
 
@@ -114,8 +118,8 @@ class Particles:
         m = len(x)
         if m > self.capacity:
             raise ValueError(f"{m} particles exceed the capacity {self.capacity}")
-        _put(0, m, self.capacity, *_rows(x, kind, np.arange(m) if ids is None else ids, v, normal, body,
-                                          offset, pressure), self.dyn, self.info)
+        hostio.write(self._loaded, _rows(x, kind, np.arange(m) if ids is None else ids, v, normal, body, offset,
+                                         pressure), 0, m, self.capacity)
         self.n = m
         self.touch()
 
@@ -128,7 +132,7 @@ class Particles:
             raise ValueError(f"{self.n} + {m} particles exceed the capacity {self.capacity}")
         if m == 0:
             return
-        _put(self.n, m, self.n + m, *_rows(x, kind, ids, v, normal, body, offset), self.dyn, self.info)
+        hostio.write(self._loaded, _rows(x, kind, ids, v, normal, body, offset), self.n, m, self.n + m)
         self.n += m
         self.touch()
 
@@ -148,15 +152,11 @@ class Particles:
 
     def to_numpy(self, names=("x", "v", "p", "id", "kind", "normal", "nd")) -> dict[str, np.ndarray]:
         """Live particles' arrays by name (``x v p`` dynamic, ``id kind normal body offset`` static,
-        ``nd surface x_built`` work). Those in ``GATHERED`` come from one kernel, which fills all of
-        them at once (a field's own ``to_numpy`` compiles a kernel for each field); any other
-        field of this class by its own ``to_numpy``."""
+        ``nd surface x_built`` work). Those in ``GATHERED`` come from one kernel, which reads all of
+        them at once (`tmps.hostio`; a field's own ``to_numpy`` compiles a kernel for each field);
+        any other field of this class by its own ``to_numpy``."""
         n = self.n
-        fdt = np.float64 if ti.lang.impl.get_runtime().default_fp == ti.f64 else np.float32
-        every = {name: np.zeros((n, 3) if name in _VECTORS else n, fdt if name in _FLOATS else np.int32)
-                 for name in GATHERED}
-        if n:
-            _get(n, self.dyn, self.info, self.nd, self.surface, self.x_built, *every.values())
+        every = hostio.read(self._gathered, n) if any(name in GATHERED for name in names) else {}
         return {name: every[name] if name in every else getattr(self, name).to_numpy()[:n] for name in names}
 
     def destroy(self) -> None:
@@ -165,80 +165,18 @@ class Particles:
             self._tree = None
 
 
-#: the arrays `Particles.to_numpy` gathers in one kernel (`_get`), in `_get`'s order
+#: the arrays `Particles.to_numpy` reads in one kernel
 GATHERED = ("x", "v", "p", "id", "kind", "normal", "body", "offset", "nd", "surface", "x_built")
-_VECTORS = ("x", "v", "normal", "offset", "x_built")
-_FLOATS = _VECTORS + ("p", "nd")
 
 
-@ti.kernel
-def _get(n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(), surface: ti.template(),
-         x_built: ti.template(), x: ti.types.ndarray(), v: ti.types.ndarray(), p: ti.types.ndarray(),
-         ids: ti.types.ndarray(), kind: ti.types.ndarray(), normal: ti.types.ndarray(),
-         body: ti.types.ndarray(), offset: ti.types.ndarray(), nd_out: ti.types.ndarray(),
-         surface_out: ti.types.ndarray(), x_built_out: ti.types.ndarray()):
-    """Slots 0 .. n-1 into the arrays of `GATHERED`."""
-    for i in range(n):
-        for a in ti.static(range(3)):
-            x[i, a] = dyn[i].x[a]
-            v[i, a] = dyn[i].v[a]
-            normal[i, a] = info[i].normal[a]
-            offset[i, a] = info[i].offset[a]
-            x_built_out[i, a] = x_built[i][a]
-        p[i] = dyn[i].p
-        ids[i] = info[i].id
-        kind[i] = info[i].kind
-        body[i] = info[i].body
-        nd_out[i] = nd[i]
-        surface_out[i] = surface[i]
-
-
-def _rows(x, kind, ids, v=None, normal=None, body=None, offset=None, pressure=None) -> tuple:
-    """The per-particle arrays `_put` reads, contiguous and typed, the absent ones filled (zero
-    velocity, normal, offset and pressure; body -1); one row at least, since a kernel takes no
-    empty array."""
+def _rows(x, kind, ids, v=None, normal=None, body=None, offset=None, pressure=None) -> dict:
+    """The arrays `load` and `append` write, by field name, the absent ones at their defaults
+    (zero velocity, normal, offset and pressure; body -1: no gravel)."""
     m = len(x)
-    rows = max(m, 1)
-
-    def arr(a, shape, dtype, fill=0):
-        out = np.full((rows, *shape), fill, dtype)
-        if a is not None and m:
-            out[:m] = np.asarray(a).reshape(m, *shape)
-        return out
-
-    return (arr(x, (3,), np.float64), arr(v, (3,), np.float64), arr(pressure, (), np.float64),
-            arr(kind, (), np.int32), arr(ids, (), np.int32), arr(normal, (3,), np.float64),
-            arr(body, (), np.int32, -1), arr(offset, (3,), np.float64))
-
-
-@ti.kernel
-def _put(start: ti.i32, m: ti.i32, end: ti.i32, x: ti.types.ndarray(), v: ti.types.ndarray(),
-         p: ti.types.ndarray(), kind: ti.types.ndarray(), ids: ti.types.ndarray(), normal: ti.types.ndarray(),
-         body: ti.types.ndarray(), offset: ti.types.ndarray(), dyn: ti.template(), info: ti.template()):
-    """Slots start .. start+m-1 from the arrays' rows 0 .. m-1, and start+m .. end-1 zeroed: one
-    kernel for `load` and `append`, where ``from_numpy`` compiled one kernel for each of the eight
-    fields (about 1 s of a simulation's start on 2 cores)."""
-    for i in range(start, end):
-        k = i - start
-        if k < m:
-            for a in ti.static(range(3)):
-                dyn[i].x[a] = x[k, a]
-                dyn[i].v[a] = v[k, a]
-                info[i].normal[a] = normal[k, a]
-                info[i].offset[a] = offset[k, a]
-            dyn[i].p = p[k]
-            info[i].kind = kind[k]
-            info[i].id = ids[k]
-            info[i].body = body[k]
-        else:
-            dyn[i].x = ti.Vector([0.0, 0.0, 0.0])
-            dyn[i].v = ti.Vector([0.0, 0.0, 0.0])
-            dyn[i].p = 0.0
-            info[i].normal = ti.Vector([0.0, 0.0, 0.0])
-            info[i].offset = ti.Vector([0.0, 0.0, 0.0])
-            info[i].kind = 0
-            info[i].id = 0
-            info[i].body = 0
+    zero3 = np.zeros((m, 3))
+    return {"x": x, "v": zero3 if v is None else v, "p": np.zeros(m) if pressure is None else pressure,
+            "id": ids, "kind": kind, "normal": zero3 if normal is None else normal,
+            "body": np.full(m, -1) if body is None else body, "offset": zero3 if offset is None else offset}
 
 
 @ti.kernel
