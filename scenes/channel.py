@@ -256,13 +256,13 @@ def measure(sim) -> dict:
     depth = (area - dip_area(s)) / s.width
     velocity = float(v[win, 0].mean()) if win.any() else 0.0
     # leaks: a moving particle behind a wall face (more than d plus the deepest wear) inside the channel
-    wear = float(sim.bed.wear.to_numpy().max(initial=0.0)) if sim.bed is not None else 0.0
+    wear = sim.bed.deepest() if sim.bed is not None else 0.0
     tol = d + wear
     inside = (x[:, 0] > 0) & (x[:, 0] < s.length) & (x[:, 2] < sim.layout.extra["wall_top"])
     zb = -geometry.section_depth(x[:, 1], s.width, s.dip, s.dip_width)
     behind = (x[:, 1] < -tol) | (x[:, 1] > s.width + tol) | (x[:, 2] < zb - tol)
     row = {"t": sim.t, "water": int(water.sum()), "solid": int((a["kind"] == Kind.SOLID).sum()),
-           "gravel": int(sim.bodies.info.alive.to_numpy()[:sim.bodies.used].sum()),
+           "gravel": int(sim.bodies.to_numpy()["info_alive"].sum()),
            **{k: int(v) for k, v in sim.books.items()},
            **{f"crossed{k}": c for k, c in enumerate(sim.crossed)},
            "depth": float(depth), "velocity": velocity, "leaks": int((moving & inside & behind).sum())}

@@ -44,7 +44,7 @@ the impact count per class.
 import numpy as np
 import taichi as ti
 
-from . import backend
+from . import backend, hostio
 from .state import Kind
 
 WALL, DUMMY = int(Kind.WALL), int(Kind.DUMMY)
@@ -94,52 +94,49 @@ class Bed:
         self.room = ti.field(float)             # wear that takes the column's deepest member to the box
         self.npartners = ti.field(ti.i32)
         self.partners = ti.field(ti.i32)        # slots within r_eabr (itself included)
-        self.wear_class = ti.field(float)
+        self.wear_class = ti.types.vector(NCLASS, float).field()  # the wear by gravel class
         self.class_impulse = ti.field(float)   # sum of impulses per class (kg m/s)
         self.class_impacts = ti.field(ti.i32)  # impacts per class
         self.column_of = ti.field(ti.i32)
         self.surface_id = ti.field(ti.i32)
         s = max(1, self.slots)
         fb.dense(ti.i, s).place(self.x, self.x0, self.n0, self.normal, self.wear, self.dwear, self.impacts,
-                                self.members, self.room, self.npartners, self.surface_id)
+                                self.members, self.room, self.npartners, self.surface_id, self.wear_class)
         fb.dense(ti.ij, (s, MAX_PARTNERS)).place(self.partners)
-        fb.dense(ti.ij, (s, NCLASS)).place(self.wear_class)
         fb.dense(ti.i, NCLASS).place(self.class_impulse, self.class_impacts)
         fb.dense(ti.i, max(1, self.id_range)).place(self.column_of)
         self._tree = fb.finalize()
-        col = np.full(max(1, self.id_range), -1, np.int32)
+        # host I/O through `tmps.hostio`: one kernel for each tuple and direction
+        self._slot_io = tuple((name, getattr(self, name)) for name in self.SLOT_STATE)
+        self._class_io = tuple((name, getattr(self, name)) for name in self.CLASS_STATE)
+        self._restore_io = tuple((name, getattr(self, name)) for name in self.RESTORED)
+        self._room_io = (("wear", self.wear), ("room", self.room))  # the guards' reads
         if self.slots:
             ids = np.asarray(surface_ids, np.int64)
             if ids.min() < 0 or ids.max() >= self.id_range:
                 raise ValueError("bed: surface ids outside the scene's particle ids")
-            col[ids] = np.arange(self.slots, dtype=np.int32)
             self.surface_id.from_numpy(ids.astype(np.int32))
-        self.column_of.from_numpy(col)
 
     def attach(self, particles, neighbors, radius: float, d: float) -> None:
         """Gather the slots' positions and normals, claim the columns and list each slot's partners
         within ``radius`` (the wear footprint), from the particles and a fresh neighbour list."""
-        self.npartners.fill(0)
-        self.members.fill(0)
         fb = ti.FieldsBuilder()
         claim = ti.field(ti.i64)
         fb.dense(ti.i, max(1, self.id_range)).place(claim)
         tree = fb.finalize()
-        claim.from_numpy(np.full(max(1, self.id_range), NO_CLAIM, np.int64))
-        gather(particles.n, self.id_range, particles.dyn, particles.info, neighbors.start, neighbors.j,
-               self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal, self.partners,
-               self.npartners, self.members, claim, radius, d)
-        most = int(self.npartners.to_numpy()[:self.slots].max(initial=0))
+        most = gather(particles.n, self.slots, self.id_range, particles.dyn, particles.info, neighbors.start,
+                      neighbors.j, self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal,
+                      self.partners, self.npartners, self.members, claim, radius, d)
+        tree.destroy()
         if most > MAX_PARTNERS:
             raise ValueError(f"bed: a slot has {most} surface particles within {radius / d:.2f} d, more than "
                              f"{MAX_PARTNERS}: is the erodible surface more than one layer thick?")
-        tree.destroy()
 
     def set_room(self, lo, hi, d: float) -> None:
         """How far each column may wear before its deepest member leaves the box [lo, hi]: the distance
         from the slot along -n0 to the box, less the column's depth (members - 1) d."""
-        x, n0 = self.x0.to_numpy()[:self.slots], self.n0.to_numpy()[:self.slots]
-        members = self.members.to_numpy()[:self.slots]
+        a = hostio.read(self._slot_io, self.slots)
+        x, n0, members = a["x0"], a["n0"], a["members"]
         with np.errstate(divide="ignore", invalid="ignore"):
             t = np.where(-n0 < 0, (np.asarray(lo) - x) / -n0, np.where(-n0 > 0, (np.asarray(hi) - x) / -n0, np.inf))
         room = t.min(axis=1) - (members - 1) * d
@@ -147,11 +144,16 @@ class Bed:
         full[:self.slots] = room
         self.room.from_numpy(full)
 
+    def deepest(self) -> float:
+        """The largest wear of a slot (m; 0 with no slots)."""
+        return float(hostio.read(self._room_io, self.slots)["wear"].max(initial=0.0))
+
     def worn_through(self) -> tuple[int, float]:
         """(slot, wear - room) of the column worn furthest past its room (-1 when none is)."""
         if not self.slots:
             return -1, 0.0
-        over = self.wear.to_numpy()[:self.slots] - self.room.to_numpy()[:self.slots]
+        a = hostio.read(self._room_io, self.slots)
+        over = a["wear"] - a["room"]
         k = int(np.argmax(over))
         return (k, float(over[k])) if over[k] > 0 else (-1, 0.0)
 
@@ -168,27 +170,26 @@ class Bed:
                          self.normal, self.dwear, self.column_of)
         return hits
 
+    #: per-slot state (checkpoints, frames, meshes), the per-class books, what :meth:`load` restores
+    SLOT_STATE = ("x", "x0", "n0", "normal", "wear", "impacts", "members", "wear_class", "surface_id")
+    CLASS_STATE = ("class_impulse", "class_impacts")
+    RESTORED = ("x", "x0", "n0", "normal", "wear", "impacts", "wear_class")
+    #: the order of :meth:`to_numpy`'s arrays (and so of the bed files' and checkpoints')
     STATE = ("x", "x0", "n0", "normal", "wear", "impacts", "members", "wear_class", "class_impulse",
              "class_impacts", "surface_id")
 
     def to_numpy(self) -> dict[str, np.ndarray]:
-        """The bed's state by name (slots first), plus ``uv``."""
-        out = {}
-        for name in self.STATE:
-            a = getattr(self, name).to_numpy()
-            out[name] = a if name.startswith("class_") else a[:self.slots]
-        out["uv"] = self.uv
-        return out
+        """The bed's state by name: the slots' arrays (``wear_class`` of shape (slots, NCLASS)), the
+        per-class books (NCLASS each), and ``uv``; one kernel for each of the two groups."""
+        got = hostio.read(self._slot_io, self.slots)
+        got.update(hostio.read(self._class_io, NCLASS))
+        return {**{name: got[name] for name in self.STATE}, "uv": self.uv}
 
     def load(self, a: dict) -> None:
         """Restore the state :meth:`to_numpy` gave (after :meth:`attach`; partners and columns are
         geometry, found again)."""
-        for name in ("x", "x0", "n0", "normal", "wear", "impacts", "wear_class"):
-            full = getattr(self, name).to_numpy()
-            full[:self.slots] = a[name]
-            getattr(self, name).from_numpy(full)
-        self.class_impulse.from_numpy(a["class_impulse"])
-        self.class_impacts.from_numpy(a["class_impacts"])
+        hostio.write(self._restore_io, a, 0, self.slots, self.slots)
+        hostio.write(self._class_io, a, 0, NCLASS, NCLASS)
 
     def destroy(self) -> None:
         if self._tree is not None:
@@ -245,12 +246,23 @@ def _is_slot(pid, id_range, column_of, surface_id):
 
 
 @ti.kernel
-def gather(n: ti.i32, id_range: ti.i32, dyn: ti.template(), info: ti.template(), start: ti.template(),
-           nbr: ti.template(), column_of: ti.template(), surface_id: ti.template(), x: ti.template(),
-           x0: ti.template(), n0: ti.template(), normal: ti.template(), partners: ti.template(),
-           npartners: ti.template(), members: ti.template(), claim: ti.template(), radius: float, d: float):
-    """Slots from their surface particles; each slot's partners within ``radius``; then every wall or
-    dummy particle joins the column of the surface particle it lies under (the most central one)."""
+def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info: ti.template(),
+           start: ti.template(), nbr: ti.template(), column_of: ti.template(), surface_id: ti.template(),
+           x: ti.template(), x0: ti.template(), n0: ti.template(), normal: ti.template(), partners: ti.template(),
+           npartners: ti.template(), members: ti.template(), claim: ti.template(), radius: float,
+           d: float) -> ti.i32:
+    """Slots from their surface particles (``column_of`` maps a surface particle's id to its slot);
+    each slot's partners within ``radius``; then every wall or dummy particle joins the column of the
+    surface particle it lies under (the most central one). Returns the most partners of a slot
+    (the rows hold MAX_PARTNERS). Every table is set from scratch here, so no host writes (each a
+    kernel of its own to compile) come before it."""
+    for pid in range(id_range):
+        column_of[pid] = -1
+        claim[pid] = ti.i64(NO_CLAIM)
+    for s in range(slots):
+        column_of[surface_id[s]] = s
+        npartners[s] = 0
+        members[s] = 0
     for i in range(n):
         s = _is_slot(info[i].id, id_range, column_of, surface_id)
         if s >= 0:
@@ -289,6 +301,10 @@ def gather(n: ti.i32, id_range: ti.i32, dyn: ti.template(), info: ti.template(),
             s = ti.cast(claim[pid] & ti.i64(0xFFFFFFFF), ti.i32)
             column_of[pid] = s
             members[s] += 1
+    most = 0
+    for s in range(slots):
+        ti.atomic_max(most, npartners[s])
+    return most
 
 
 @ti.kernel
@@ -324,7 +340,9 @@ def wear(nbodies: ti.i32, id_range: ti.i32, pinfo: ti.template(), binfo: ti.temp
                         dw = dz * ti.exp(-0.5 * (r / d) ** 2)          # eq. 14
                         wear_[s] += dw
                         dwear[s] += dw
-                        wear_class[s, k] += dw
+                        for c in ti.static(range(NCLASS)):  # the class's component (static index)
+                            if c == k:
+                                wear_class[s][c] += dw
     return hits
 
 

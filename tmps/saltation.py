@@ -21,6 +21,7 @@ contact still restarts the hop.
 import numpy as np
 import taichi as ti
 
+from . import hostio
 from .state import Kind
 
 SOLID = int(Kind.SOLID)
@@ -50,6 +51,7 @@ class Saltation:
         self.rec = rec.field(layout=ti.Layout.SOA)
         fb.dense(ti.i, self.capacity).place(self.rec)
         self._tree = fb.finalize()
+        self._io = tuple((k, getattr(self.rec, k)) for k in self.NAMES)  # host I/O, one kernel a way
 
     def update(self, sim) -> None:
         p, b = sim.particles, sim.bodies
@@ -57,21 +59,22 @@ class Saltation:
         track(p.n, b.used, p.dyn, p.info, b.state, b.info, b.log, self.rec, w, dip, dw, self.min_height,
               sim.derived.d)
 
+    #: the record's state (checkpoints); ``clear`` is found again each step
     NAMES = ("airborne", "touched", "x_lift", "h_max", "contacts", "hops", "hop_len", "hop_h")
 
     def to_numpy(self) -> dict:
-        return {k: getattr(self.rec, k).to_numpy() for k in self.NAMES}
+        """Every slot's record, by name (`tmps.hostio`: one kernel)."""
+        return hostio.read(self._io, self.capacity)
 
     def load(self, a: dict) -> None:
-        for k in self.NAMES:
-            getattr(self.rec, k).from_numpy(a[k])
+        hostio.write(self._io, a, 0, self.capacity, self.capacity)
 
     def per_class(self, bodies) -> dict:
         """class -> {gravel, contacts, hops, mean hop length (m), mean hop height (m)} over every gravel
         of the run (the deleted ones too: their records stay in their slots)."""
         a = self.to_numpy()
         used = bodies.used
-        cls = bodies.info.cls.to_numpy()[:used]
+        cls = bodies.to_numpy()["info_cls"]
         out = {}
         for c in np.unique(cls):
             k = cls == c
