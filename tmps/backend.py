@@ -4,6 +4,12 @@
 slow Vulkan on a machine with mesa installed, and Vulkan has no float64.
 ``arch="cuda"`` is ``ti.cuda``. The offline cache is always on, so a second
 run of the same scene starts without recompiling.
+
+Outside debug mode, Taichi's front end is told to keep a statement's source position as file, line,
+function and that line's text (:func:`_lean_positions`) instead of the caret-marked, re-wrapped excerpt
+it builds for every statement of every kernel it translates (the cache or not: the offline cache's key
+is taken from the translated kernel): that excerpt cost 1.9 s of a 16.5 s cold start of the channel's
+``ci`` preset (7.6 -> 5.8 s warm; `tmps bench startup` has the figures).
 """
 
 from __future__ import annotations
@@ -50,8 +56,32 @@ def init(arch: str = "cpu", precision: str = "f64", debug: bool = False, profile
         kwargs["cpu_max_num_threads"] = int(os.environ.get("TMPS_THREADS", os.cpu_count() or 1))
     else:
         kwargs["device_memory_fraction"] = 0.9
+    if not debug:
+        _lean_positions()
     ti.init(**kwargs)
     _state.update(arch=arch, precision=precision, threads=kwargs.get("cpu_max_num_threads", 1))
+
+
+def _lean_positions() -> bool:
+    """Replace the source excerpt that Taichi 1.7's front end renders for each statement it
+    translates (``ASTTransformerContext.get_pos_info``: the statement's lines re-wrapped with a
+    caret line under them, for compile errors and debug-mode asserts) by file, line, function and
+    the line's text. Returns whether it did (only on the Taichi this package pins, where that
+    method is as read)."""
+    try:
+        from taichi.lang.ast import ast_transformer_utils as utils
+    except ImportError:
+        return False
+    ctx = getattr(utils, "ASTTransformerContext", None)
+    if ti.__version__[:2] != (1, 7) or ctx is None or not hasattr(ctx, "get_pos_info"):
+        return False
+
+    def position(self, node) -> str:
+        line = self.src[node.lineno - 1] if 0 < node.lineno <= len(self.src) else ""
+        return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n{line}\n'
+
+    ctx.get_pos_info = position
+    return True
 
 
 def ensure(arch: str = "cpu", precision: str = "f32") -> None:
