@@ -62,7 +62,8 @@ def ci_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("channel_ci")
     sc = scene.load("channel")
     cfg = sc.config("ci", [{"run": {"t_end": 0.2}, "scene": {"spin_up": 0.05},
-                            "output": {"interval": 0.1, "series_interval": 0.005}}])
+                            "output": {"interval": 0.1, "series_interval": 0.005},
+                            "checkpoint": {"interval": 0.1, "keep": 3}}])
     info = runner.run(sc, cfg, out, progress=False)
     report.make_report(out)
     return out, info, cfg
@@ -106,6 +107,37 @@ def test_feeder_places_gravel_on_schedule(ci_run):
     # shows in the full ci run, 1 s, not in these 0.2 s)
     bed = info["bed"]
     assert bed["mesh"]["flipped"] == 0 and bed["mesh"]["degenerate"] == 0 and bed["slots"] == 75 * 15
+
+
+def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
+    """The channel's whole state survives a checkpoint: the soluble moving wall, the outflow sink,
+    the feeder's schedule, the gravel in flight, the bed and the hop records. Resumed from the
+    fixture's checkpoint at t = 0.1 s, the run reaches the fixture's final state bit for bit (on the
+    CPU every sum adds in a fixed order, README "Reproducibility")."""
+    import shutil
+
+    from tmps.io import checkpoint as ckpt
+
+    out, info, cfg = ci_run
+    done = sorted(ckpt.folder(out).glob("ckpt_*.npz"))
+    mid = [f for f in done if 0.09 < ckpt.load(f)["meta"]["t"] < 0.15]
+    assert len(mid) == 1, [f.name for f in done]
+    again = tmp_path / "again"
+    shutil.copytree(out, again, ignore=shutil.ignore_patterns("frames", "*.png", "report.md"))
+    for f in ckpt.folder(again).glob("ckpt_*.npz"):
+        if f.name > mid[0].name:
+            f.unlink()  # as if the run had stopped right after the mid-run checkpoint
+    runner.run(scene.load("channel"), cfg, again, progress=False, resume=True)
+    a, b = ckpt.load(ckpt.latest(out)), ckpt.load(ckpt.latest(again))
+    assert a["meta"]["step"] == b["meta"]["step"] and a["meta"]["t"] == b["meta"]["t"]
+    assert a["meta"]["bodies"]["used"] == b["meta"]["bodies"]["used"] > 0  # gravel were fed
+    for part in ("bodies", "bed", "saltation"):
+        assert a[part].keys() == b[part].keys() and a[part], part
+        for k in a[part]:
+            assert np.array_equal(a[part][k], b[part][k]), f"{part} {k}"
+    for k in ckpt.ARRAYS + ("x_built",):
+        assert np.array_equal(a[k], b[k]), k
+    assert (out / "series.csv").read_bytes() == (again / "series.csv").read_bytes()
 
 
 def test_report_makes_every_figure(ci_run):
