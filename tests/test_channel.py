@@ -63,7 +63,7 @@ def ci_run(tmp_path_factory):
     sc = scene.load("channel")
     cfg = sc.config("ci", [{"run": {"t_end": 0.2}, "scene": {"spin_up": 0.05},
                             "output": {"interval": 0.1, "series_interval": 0.005},
-                            "checkpoint": {"interval": 0.1, "keep": 3}}])
+                            "checkpoint": {"interval": 0.05, "keep": 3}}])
     info = runner.run(sc, cfg, out, progress=False)
     report.make_report(out)
     return out, info, cfg
@@ -112,7 +112,7 @@ def test_feeder_places_gravel_on_schedule(ci_run):
 def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
     """The channel's whole state survives a checkpoint: the soluble moving wall, the outflow sink,
     the feeder's schedule, the gravel in flight, the bed and the hop records. Resumed from the
-    fixture's checkpoint at t = 0.1 s, the run reaches the fixture's final state bit for bit (on the
+    fixture's checkpoint at t = 0.15 s, the run reaches the fixture's final state bit for bit (on the
     CPU every sum adds in a fixed order, README "Reproducibility")."""
     import shutil
 
@@ -120,7 +120,7 @@ def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
 
     out, info, cfg = ci_run
     done = sorted(ckpt.folder(out).glob("ckpt_*.npz"))
-    mid = [f for f in done if 0.09 < ckpt.load(f)["meta"]["t"] < 0.15]
+    mid = [f for f in done if 0.145 < ckpt.load(f)["meta"]["t"] < 0.19]
     assert len(mid) == 1, [f.name for f in done]
     again = tmp_path / "again"
     shutil.copytree(out, again, ignore=shutil.ignore_patterns("frames", "*.png", "report.md"))
