@@ -1,12 +1,14 @@
 """The paper's channel: inflow, outflow, feeder, books, leaks, and the ci preset end to end with its report."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
 
 from tmps import report, runner, scene
 from tmps.gravel import nominal_diameter
+from tmps.io import checkpoint as ckpt
 
 
 def _schedule(preset, t_end, dt=1e-3):
@@ -114,10 +116,6 @@ def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
     the feeder's schedule, the gravel in flight, the bed and the hop records. Resumed from the
     fixture's checkpoint at t = 0.15 s, the run reaches the fixture's final state bit for bit (on the
     CPU every sum adds in a fixed order, README "Reproducibility")."""
-    import shutil
-
-    from tmps.io import checkpoint as ckpt
-
     out, info, cfg = ci_run
     done = sorted(ckpt.folder(out).glob("ckpt_*.npz"))
     mid = [f for f in done if 0.145 < ckpt.load(f)["meta"]["t"] < 0.19]

@@ -174,16 +174,14 @@ class Bed:
     SLOT_STATE = ("x", "x0", "n0", "normal", "wear", "impacts", "members", "wear_class", "surface_id")
     CLASS_STATE = ("class_impulse", "class_impacts")
     RESTORED = ("x", "x0", "n0", "normal", "wear", "impacts", "wear_class")
-    #: the order of :meth:`to_numpy`'s arrays (and so of the bed files' and checkpoints')
-    STATE = ("x", "x0", "n0", "normal", "wear", "impacts", "members", "wear_class", "class_impulse",
-             "class_impacts", "surface_id")
 
     def to_numpy(self) -> dict[str, np.ndarray]:
         """The bed's state by name: the slots' arrays (``wear_class`` of shape (slots, NCLASS)), the
         per-class books (NCLASS each), and ``uv``; one kernel for each of the two groups."""
-        got = hostio.read(self._slot_io, self.slots)
-        got.update(hostio.read(self._class_io, NCLASS))
-        return {**{name: got[name] for name in self.STATE}, "uv": self.uv}
+        out = hostio.read(self._slot_io, self.slots)
+        out.update(hostio.read(self._class_io, NCLASS))
+        out["uv"] = self.uv
+        return out
 
     def load(self, a: dict) -> None:
         """Restore the state :meth:`to_numpy` gave (after :meth:`attach`; partners and columns are

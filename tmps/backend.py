@@ -9,7 +9,9 @@ Outside debug mode, Taichi's front end is told to keep a statement's source posi
 function and that line's text (:func:`_lean_positions`) instead of the caret-marked, re-wrapped excerpt
 it builds for every statement of every kernel it translates (the cache or not: the offline cache's key
 is taken from the translated kernel): that excerpt cost 1.9 s of a 16.5 s cold start of the channel's
-``ci`` preset (7.6 -> 5.8 s warm; `tmps bench startup` has the figures).
+``ci`` preset, 7.6 -> 5.8 s warm (the same 3-step run with and without it, twice each in turn, by
+hand, 2026-12-17; `tmps bench startup` in BENCHMARKS.md, "Start-up", has the whole starts before
+and after).
 """
 
 from __future__ import annotations
