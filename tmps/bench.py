@@ -12,8 +12,9 @@
 - ``channel``: the channel's ``ci`` preset: throughput next to its
   discharge and depth errors, and the time of every stage per step.
 - ``speed``: the triad bandwidth, then per-stage time per step and the
-  CG's effective bandwidth at three particle counts (the largest against
-  the speed issue's naive figure).
+  CG's effective bandwidth at three particle counts; at the largest (the
+  speed issue's naive figure's) with the defaults, with the naive's own
+  PPE (and the naive CG rebuilt, side by side) and with the lean set.
 - ``tradeoff``: speed against error over resolutions and solver settings
   (dam break) and on the peer tank, a table and a plot with the peers'
   figures drawn in. ``--only TEXT`` (repeatable; also for ``ppe``) runs
@@ -384,18 +385,24 @@ A_DAM = 0.05715
 NAIVE = {"particles": 398000, "step_s": 2.9, "cg_share": 0.93, "cg_iterations": 186}
 
 #: (label, scene, preset, overrides) of ``tmps bench speed``: three particle counts, the third
-#: the naive figure's (the peer tank at 6.9 mm: 394,245 particles, 160,863 of them water)
+#: the naive figure's (the peer tank at 6.9 mm: 394,245 particles, 160,863 of them water), there
+#: with the defaults, with the naive's own PPE at its tolerance, and with the lean set at the 1e-4
+#: compression stop (the speed issue's "tolerance matched to the accuracy the scene needs": its
+#: front error is the defaults' within one run's spread, ``tmps bench tradeoff``)
 SPEED_CASES = [("dam break ci (a/d = 12)", "dam_break", "ci", []),
                ("peer tank, d = 10 mm", "dam_break", "peer", []),
                ("peer tank, d = 6.9 mm", "dam_break", "peer", [{"numerics": {"spacing": 0.0069}}]),
                ("peer tank, d = 6.9 mm, the naive's PPE (density source, gamma 1, re_lap 2.1)", "dam_break",
                 "peer", [{"numerics": {"spacing": 0.0069, "source": "density", "relaxation": 1.0,
-                                       "re_laplacian": 2.1}}])]
+                                       "re_laplacian": 2.1}}]),
+               ("peer tank, d = 6.9 mm, the lean set at cg_compression 1e-4 (courant 0.4, re_lap 2.1)",
+                "dam_break", "peer", [{"numerics": {"spacing": 0.0069, **_LEAN_DFSPH_STOP}}])]
 
 
 def bench_speed(args) -> None:
     """Per-stage time per step and the CG's effective bandwidth against the triad's, measured in
-    the same process, at three particle counts; the largest against the naive figure."""
+    the same process, at three particle counts; the largest (three settings) against the naive
+    figure, and the naive CG rebuilt (:mod:`tmps.naive`) side by side on the naive's PPE."""
     from . import backend, scene
     from .simulation import Simulation
 
@@ -410,20 +417,25 @@ def bench_speed(args) -> None:
              "compulsory bytes of one fused iteration (`cg_bytes_per_iteration`: each array once, the gathered "
              "vector once; float32 matrix entries, the default, and int16 column offsets where they fit) x "
              "iterations / CG time. CG tolerance 1e-6 "
-             "(relative residual).", "",
+             "(relative residual); the lean set's row also stops at an RMS compression of 1e-4 left in the step "
+             "(`numerics.cg_compression`).", "",
              "| case | particles (water) | rows with neighbours | PPE unknowns | PPE nnz | neighbours | explicit | assemble | cg "
              "| correct | guards | step | CG it | ms per CG it | CG GB/s | share of triad |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     cases = SPEED_CASES[:2] if args.quick else SPEED_CASES
+    big = []  # the 6.9 mm rows, each against the naive figure
     for label, name, preset, over in cases:
         sc = scene.load(name)
         cfg = sc.config(preset, over + [{"numerics": {"precision": args.precision}}])
         with Simulation(cfg, sc.build(cfg)) as sim:
             for _ in range(warm):
                 sim.advance()
-            timers, its = {}, 0
+            timers, its, dt_sum = {}, 0, 0.0
             for _ in range(steps):
-                its += sim.advance(timers)["cg_iterations"]
+                info = sim.advance(timers)
+                its += info["cg_iterations"]
+                dt_sum += info["dt"]
+            dt_mean = dt_sum / steps
             n, nnz, unknowns = sim.particles.n, sim.solver.nnz, sim.solver.rows
             fp_matrix = 4 if cfg.numerics.matrix_precision == "f32" else fp
             fp_col = 2 if sim.solver.narrow else 4  # the last step's column storage (int16 offsets or int32)
@@ -438,14 +450,15 @@ def bench_speed(args) -> None:
                      f"{total:.1f} | {its / steps:.1f} | {ms['cg'] * steps / max(its, 1):.2f} | {gbs:.1f} | "
                      f"{100 * gbs / bw:.0f} % |")
         if side is not None:
+            naive = {"side": side, "its": its / steps, "dt": dt_mean}  # the naive's PPE: what a naive step takes
+
             def naive_part(k, where):
                 per_it = side[f"{k}_s"] / side[f"{k}_it"]
-                naive_step = per_it * its / steps / NAIVE["cg_share"]
                 return (f"the naive CG {where} {side[f'{k}_it']} in {side[f'{k}_s']:.3f} s ({1e3 * per_it:.2f} ms each): "
                         f"**{side[f'{k}_s'] / side['ours_s']:.2f}x**, so a naive step whose CG is "
-                        f"{100 * NAIVE['cg_share']:.0f} % of it (the issue's share) at this step's {its / steps:.0f} "
-                        f"iterations would take {naive_step:.2f} s against tmps's {total / 1e3:.2f} s: "
-                        f"**{naive_step * 1e3 / total:.2f}x**")
+                        f"{100 * NAIVE['cg_share']:.0f} % of it (the issue's share) at this step's {naive['its']:.0f} "
+                        f"iterations would take {_naive_step(naive, k):.2f} s against tmps's {total / 1e3:.2f} s: "
+                        f"**{_naive_step(naive, k) * 1e3 / total:.2f}x**")
             side_line = (f"{label}, side by side with the naive CG (`tmps.naive`: rows padded to 64 slots, three launches "
                          f"and host read-backs an iteration) on the last step's system ({unknowns} unknowns, {nnz} "
                          f"entries), all from p = 0 to a relative residual of 1e-6, best of 3 alternating runs: "
@@ -454,10 +467,21 @@ def bench_speed(args) -> None:
                          f"{naive_part('naive', 'over the cell-sorted rows')}; "
                          f"{naive_part('unsorted', 'over the rows in particle-id order (a code that never sorts)')}. "
                          f"The solutions differ by at most {side['diff']:.1e} of the peak pressure.")
-        if label == SPEED_CASES[2][0]:
-            big = (n, total, ms["cg"], its / steps, label)
-        last = (n, total, ms["cg"], its / steps, label)
-    for n, total, cg, it, label in ([] if args.quick else [big, last]):
+        if label in (c[0] for c in SPEED_CASES[2:]):
+            big.append((n, total, ms["cg"], its / steps, label))
+        if label == SPEED_CASES[4][0]:
+            sorted_s, unsorted_s = _naive_step(naive, "naive"), _naive_step(naive, "unsorted")
+            lean_line = (f"{label}, side by side with the rebuilt naive (the naive's-PPE row's measurement above: "
+                         f"the naive CG's time an iteration over the cell-sorted rows and the id-ordered ones, "
+                         f"at that row's {naive['its']:.0f} iterations a step at 1e-6, as 93 % of a step): "
+                         f"{sorted_s:.2f} / {unsorted_s:.2f} s a step against the lean "
+                         f"set's {total / 1e3:.2f} s at {its / steps:.1f} iterations: "
+                         f"**{sorted_s * 1e3 / total:.2f}x / {unsorted_s * 1e3 / total:.2f}x** "
+                         f"a step; each step simulates its own dt, here {1e3 * naive['dt']:.2f} ms (the naive's PPE, "
+                         f"Courant 0.2) against {1e3 * dt_mean:.2f} ms (the lean set, Courant 0.4) on average. Its accuracy: "
+                         f"`tmps bench tradeoff --only 'lean at cg_compression 1e-4'` (the front error against "
+                         f"the defaults' at 10 and 20 mm).")
+    for n, total, cg, it, label in ([] if args.quick else big):
         lines += ["", f"{label}, against the naive step ({NAIVE['particles']} particles, {NAIVE['step_s']} s a step, CG "
                   f"{100 * NAIVE['cg_share']:.0f} % of it at {NAIVE['cg_iterations']} iterations, the speed "
                   f"issue's figure on this kind of machine, not rerun here): {n} particles, "
@@ -465,8 +489,15 @@ def bench_speed(args) -> None:
                   f"{cg / 1e3:.2f} s at {it:.0f} iterations ({NAIVE['step_s'] * NAIVE['cg_share'] / NAIVE['cg_iterations'] * 1e3:.1f}"
                   f" vs {cg / it:.1f} ms an iteration)."]
     if not args.quick:
-        lines += ["", side_line]
+        lines += ["", side_line, "", lean_line]
     append(args.file, "Speed: per-stage time and CG bandwidth", lines, args.arch)
+
+
+def _naive_step(naive: dict, k: str) -> float:
+    """A naive step (s) whose CG, timed side by side (``naive["side"]``, the ``k`` rows), is the
+    issue's share of it, at the naive's-PPE step's iterations ``naive["its"]``."""
+    side = naive["side"]
+    return side[f"{k}_s"] / side[f"{k}_it"] * naive["its"] / NAIVE["cg_share"]
 
 
 def _timed_from_zero(solve) -> tuple[int, float]:
