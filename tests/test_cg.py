@@ -147,3 +147,45 @@ def test_absolute_stop_leaves_at_most_its_rms_residual():
     assert it == 0 and solver.converged
     p.destroy()
     solver.destroy()
+
+
+def test_the_rate_form_of_alpha_keeps_the_incompressible_solution():
+    # alpha (p - p^n) / dt^2 (numerics.compressibility_form = "rate") discretises the compressible
+    # continuity alpha Dp/Dt = -div u: where p^n already solves the incompressible system A p = b,
+    # (A + c I) p = b + c p^n has that same solution, whatever c = alpha rho / dt^2. The textbook
+    # form (c p on the diagonal alone) pulls it toward 0 by (A + c I)^-1 c p^n; on this tank (c 6 %
+    # of the mean diagonal at dt = 1 ms) that is 85 % of the peak in one solve, so the test tells
+    # the two forms apart (the rate form's solution came within 1e-13 of the peak).
+    from dataclasses import replace
+
+    from tmps import scene
+    from tmps.simulation import Simulation
+
+    sc = scene.load("hydrostatic")
+    cfg = sc.config("ci")
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        for _ in range(5):
+            sim.advance()
+        p, nl, d, num, solver = sim.particles, sim.neighbors, sim.derived, cfg.numerics, sim.solver
+        rho, dt = cfg.fluid.density, sim.dt
+
+        def solved(**alpha):
+            solver.assemble(p, nl, d, rho, dt, replace(num, **alpha))
+            p.dyn.p.fill(0.0)  # from p = 0: p^n reaches the solve through the right-hand side only
+            it, _ = solver.solve(p, 1e-12, 10_000, False)
+            assert solver.converged, it
+            return p.dyn.p.to_numpy()
+
+        p0 = solved(compressibility=0.0)
+        peak = np.abs(p0).max()
+        assert peak > 100.0  # a resting tank's pressure (Pa), not an empty system
+        c = 1e-6 * rho / dt**2
+        assert c > 0.01 * solver.diag.to_numpy()[: solver.rows].mean()  # a shift the solve can feel
+
+        p.dyn.p.from_numpy(p0)
+        p_rate = solved(compressibility=1e-6, compressibility_form="rate")
+        # the CG to a relative 1e-12 leaves the solution within cond(A) 1e-12 of exact: 1e-7 is wide
+        assert np.abs(p_rate - p0).max() <= 1e-7 * peak
+        p.dyn.p.from_numpy(p0)
+        p_diag = solved(compressibility=1e-6, compressibility_form="diagonal")
+        assert np.abs(p_diag - p0).max() > 1e-2 * peak

@@ -271,6 +271,9 @@ _LEAN = {"courant": 0.4, "re_laplacian": 2.1, "cg_compression": 1e-5}
 #: density error of 0.01 %, ``m_maxError`` in its TimeStepDFSPH.cpp): an RMS compression of 1e-4
 #: left in the step, which bounds the average from above
 _LEAN_DFSPH_STOP = {**_LEAN, "cg_compression": 1e-4}
+#: the compressibility in the rate form, alpha (p - p^n) / dt^2, at alpha = 1 / (rho c^2) with
+#: c = 32 m/s, about 10x the dam break's top speed
+_RATE = {"compressibility": 1e-6, "compressibility_form": "rate"}
 #: PPE variants swept by ``tmps bench ppe``: (label, numerics overrides)
 PPE_VARIANTS = [
     ("density source, gamma 1 (K&O), re_lap 2.1", {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1}),
@@ -282,6 +285,12 @@ PPE_VARIANTS = [
     ("mixed, gamma 0.01, re_lap 3.1 (default)", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1}),
     ("mixed, gamma 0.01, re_lap 3.1, alpha 1e-6", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1,
                                                    "compressibility": 1e-6}),
+    # alpha in the rate form, alpha (p - p^n) / dt^2: the compressible continuity alpha Dp/Dt = -div u,
+    # which vanishes at rest (the diagonal form above pulls a resting tank's pressure toward 0);
+    # alpha = 1 / (rho c^2): c = 32 m/s at 1e-6, 100 m/s at 1e-7
+    ("default, alpha 1e-7 rate form", {"compressibility": 1e-7, "compressibility_form": "rate"}),
+    ("default, alpha 1e-6 rate form", _RATE),
+    ("lean at compression stop 1e-4, alpha 1e-6 rate form", {**_LEAN_DFSPH_STOP, **_RATE, "dt_max": 5e-3}),
     ("default, CG tolerance 1e-4", {"cg_tol": 1e-4}),  # fewer iterations: what does the resting tank say?
     ("default, CG tolerance 1e-3", {"cg_tol": 1e-3}),
     ("default, CG tolerance 1e-2", {"cg_tol": 1e-2}),
@@ -722,6 +731,15 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, lean at cg_compression 1e-4 (DFSPH's 0.01 %)", {"numerics": _LEAN_DFSPH_STOP}),
                  ("d 10 mm, lean at courant 0.5, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.5}}),
+                 # alpha (p - p^n) / dt^2 with alpha = 1 / (rho c^2), c = 32 m/s: about 10x the top speed
+                 ("d 10 mm, lean at cg_compression 1e-4, alpha 1e-6 rate form",
+                  {"numerics": {**_LEAN_DFSPH_STOP, **_RATE}}),
+                 ("d 10 mm, lean at cg_compression 1e-4, alpha 3e-7 rate form (c = 58 m/s)",
+                  {"numerics": {**_LEAN_DFSPH_STOP, **_RATE, "compressibility": 3e-7}}),
+                 ("d 10 mm, lean at courant 0.5, cg_compression 1e-4, alpha 1e-6 rate form",
+                  {"numerics": {**_LEAN_DFSPH_STOP, **_RATE, "courant": 0.5}}),
+                 ("d 10 mm, lean at courant 0.6, cg_compression 1e-4, alpha 1e-6 rate form",
+                  {"numerics": {**_LEAN_DFSPH_STOP, **_RATE, "courant": 0.6}}),
                  # a longer step: the Courant guard stopped it at t = 0.171 s (2026-12-17), the top speed
                  # from at most 3.0 m/s (dt at dt_max = 2 ms) to 5.33 m/s in one step
                  ("d 10 mm, lean at courant 0.6, cg_compression 1e-4",

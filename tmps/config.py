@@ -68,6 +68,9 @@ class Numerics:
                               doc="gamma: weight of the number-density error in the source term")
     compressibility: float = param(1e-8, "1/Pa", 0.0, 1e-3,
                                    doc="alpha: artificial compressibility term alpha p / dt^2 on the PPE diagonal")
+    compressibility_form: str = param("diagonal", choices=("diagonal", "rate"),
+                                      doc="the alpha term: alpha p / dt^2 (diagonal: pulls p toward 0, at rest too) "
+                                      "or alpha (p - p^n) / dt^2 (rate: alpha Dp/Dt = -div u, nothing at rest)")
     gradient: str = param("pmin", choices=("pmin", "plain"),
                           doc="pressure gradient with p_j - min(p) (K&O, stable) or p_j - p_i (the paper's form)")
     clamp_negative_pressure: bool = param(True, doc="set negative PPE solutions to 0 before the gradient")

@@ -17,9 +17,15 @@ particle's own density); a free-surface neighbour has p = 0
 source (Koshizuka & Oka) n_i is n* at the predicted positions; with the mixed
 source (Tanaka & Masunaga 2010) it is n^k at the start of the step, since the
 divergence of u* already carries the change from n^k to n* (using n* there
-would count it twice). ``alpha`` is the artificial
-compressibility of the issue's textbook form (units 1/Pa); ``gamma`` relaxes
-the density error. The matrix is symmetric (a_ij = a_ji) and, with a
+would count it twice). ``alpha`` is an artificial
+compressibility (units 1/Pa; alpha = 1 / (rho c^2) for a sound speed c); ``gamma`` relaxes
+the density error. In the textbook form (``numerics.compressibility_form = "diagonal"``)
+the alpha term stands alone on the left, so it pulls p toward 0 even at rest; in the rate form
+(``"rate"``) the right-hand side also carries :math:`\frac{\alpha\rho}{\Delta t^2} p^n_i`
+(the last pressure), which makes the term :math:`\frac{\alpha\rho}{\Delta t^2}(p_i - p^n_i)`:
+the compressible continuity :math:`\alpha\,Dp/Dt = -\nabla\cdot u` discretised, which vanishes
+once the pressure stops changing, so a state the incompressible solve leaves alone is a fixed
+point of it too (``tests/test_cg.py``), while the shift lifts the matrix's low end. The matrix is symmetric (a_ij = a_ji) and, with a
 Dirichlet particle in every connected group or alpha > 0, positive
 definite, so CG applies. Row i holds only its real entries, in the slots of
 neighbour row i (written in one pass).
@@ -93,7 +99,7 @@ def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), nb_star
 def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
               nb_start: ti.template(), nb_j: ti.template(), flag: ti.template(), slot: ti.template(),
               re_lap: float, re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float,
-              gamma: float, ratio: float, diag: ti.template(), rhs: ti.template(), rstart: ti.template(),
+              alpha_rate: float, gamma: float, ratio: float, diag: ti.template(), rhs: ti.template(), rstart: ti.template(),
               mcount: ti.template(), members: ti.template(), mcol: ti.template(),
               mval: ti.template()) -> ti.i32:
     """One pass over the solved particles (``flag``): particle i is unknown k = slot[i]; its entries
@@ -135,6 +141,7 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
             b = gamma * rho / (dt * dt) * (nd[i] - n0) / n0
             if ti.static(mixed):
                 b -= rho / dt * 3.0 / n0 * div
+            b += alpha_rate * rho / (dt * dt) * dyn[i].p  # the rate form: alpha (p - p^n) / dt^2
             members[k] = i
             rstart[k] = base
             mcount[k] = m
@@ -442,6 +449,7 @@ class PressureSolver:
         self.rows = rows = int(self.slot[p.n])
         nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, nl.start, nl.j, self.flag,
                             self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, num.compressibility,
+                            num.compressibility if num.compressibility_form == "rate" else 0.0,
                             num.relaxation, ratio, self.diag, self.rhs, self.rstart, self.mcount,
                             self.members, self.tcol, self.tval))
         exclusive_scan(self.mcount, rows, self.mstart, self.msums)
