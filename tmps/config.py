@@ -67,7 +67,8 @@ class Numerics:
     relaxation: float = param(0.01, "", 0.0, 1.0, lo_open=True,
                               doc="gamma: weight of the number-density error in the source term")
     compressibility: float = param(1e-8, "1/Pa", 0.0, 1e-3,
-                                   doc="alpha: artificial compressibility term alpha p / dt^2 on the PPE diagonal")
+                                   doc="alpha = 1 / (rho c^2): the PPE's artificial compressibility (its form: "
+                                   "compressibility_form)")
     compressibility_form: str = param("diagonal", choices=("diagonal", "rate"),
                                       doc="the alpha term: alpha p / dt^2 (diagonal: pulls p toward 0, at rest too) "
                                       "or alpha (p - p^n) / dt^2 (rate: alpha Dp/Dt = -div u, nothing at rest)")

@@ -25,9 +25,9 @@ the alpha term stands alone on the left, so it pulls p toward 0 even at rest; in
 (the last pressure), which makes the term :math:`\frac{\alpha\rho}{\Delta t^2}(p_i - p^n_i)`:
 the compressible continuity :math:`\alpha\,Dp/Dt = -\nabla\cdot u` discretised, which vanishes
 once the pressure stops changing, so a state the incompressible solve leaves alone is a fixed
-point of it too (``tests/test_cg.py``), while the shift lifts the matrix's low end. The matrix is symmetric (a_ij = a_ji) and, with a
-Dirichlet particle in every connected group or alpha > 0, positive
-definite, so CG applies. Row i holds only its real entries, in the slots of
+point of it too (``tests/test_cg.py``), while the shift lifts the matrix's low end (fewer
+CG iterations). The matrix is symmetric (a_ij = a_ji) and, with a Dirichlet particle in every
+connected group or alpha > 0, positive definite, so CG applies. Row i holds only its real entries, in the slots of
 neighbour row i (written in one pass).
 
 The solve is Jacobi-preconditioned CG on the unknowns of the solved
