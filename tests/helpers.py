@@ -1,6 +1,7 @@
 """Small builders shared by the tests (no Taichi state at import)."""
 
 import os
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -43,3 +44,17 @@ def particles_from(x, kind=None, v=None, p=None):
     parts = Particles(len(x))
     parts.load(x, np.full(len(x), Kind.FLUID, np.int32) if kind is None else kind, v=v, pressure=p)
     return parts
+
+
+@contextmanager
+def stepped(name: str, steps: int, preset: str = "ci"):
+    """A scene's simulation (its ``preset``) after ``steps`` steps; destroyed on exit."""
+    from tmps import scene
+    from tmps.simulation import Simulation
+
+    sc = scene.load(name)
+    cfg = sc.config(preset)
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        for _ in range(steps):
+            sim.advance()
+        yield sim

@@ -6,7 +6,7 @@ import taichi as ti
 
 from tmps.mps.pressure import PressureSolver
 
-from helpers import particles_from
+from helpers import particles_from, stepped
 
 
 @ti.kernel
@@ -158,16 +158,9 @@ def test_the_rate_form_of_alpha_keeps_the_incompressible_solution():
     # the two forms apart (the rate form's solution came within 1e-13 of the peak).
     from dataclasses import replace
 
-    from tmps import scene
-    from tmps.simulation import Simulation
-
-    sc = scene.load("hydrostatic")
-    cfg = sc.config("ci")
-    with Simulation(cfg, sc.build(cfg)) as sim:
-        for _ in range(5):
-            sim.advance()
-        p, nl, d, num, solver = sim.particles, sim.neighbors, sim.derived, cfg.numerics, sim.solver
-        rho, dt = cfg.fluid.density, sim.dt
+    with stepped("hydrostatic", 5) as sim:
+        p, nl, d, num, solver = sim.particles, sim.neighbors, sim.derived, sim.cfg.numerics, sim.solver
+        rho, dt = sim.cfg.fluid.density, sim.dt
 
         def solved(**alpha):
             solver.assemble(p, nl, d, rho, dt, replace(num, **alpha))

@@ -6,6 +6,8 @@ from tmps import scene
 from tmps.simulation import Simulation
 from tmps.state import Kind
 
+from helpers import stepped
+
 
 def _run_dam_break(steps: int, always_rebuild: bool = False, **numerics):
     """The ci dam break after ``steps`` steps, by id; ``always_rebuild``: the neighbour list built
@@ -67,11 +69,8 @@ def test_float32_matrix_solves_within_the_tolerance():
     # (bound: 2x the full-precision error, plus 1e-7 of the peak for the float32 floor)
     from tmps.mps.pressure import PressureSolver
 
-    sc = scene.load("dam_break")
-    cfg = sc.config("ci")
-    with Simulation(cfg, sc.build(cfg)) as sim:
-        for _ in range(60):
-            sim.advance()
+    with stepped("dam_break", 60) as sim:
+        cfg = sim.cfg
         p, nl, d, num = sim.particles, sim.neighbors, sim.derived, cfg.numerics
         p0 = p.dyn.p.to_numpy()
         got = {}
