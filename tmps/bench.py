@@ -732,6 +732,7 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, lean at courant 0.5, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.5}}),
                  # alpha (p - p^n) / dt^2 with alpha = 1 / (rho c^2), c = 32 m/s: about 10x the top speed
+                 ("d 10 mm, alpha 1e-6 rate form (the defaults otherwise)", {"numerics": _RATE}),
                  ("d 10 mm, lean at cg_compression 1e-4, alpha 1e-6 rate form",
                   {"numerics": {**_LEAN_DFSPH_STOP, **_RATE}}),
                  ("d 10 mm, lean at cg_compression 1e-4, alpha 3e-7 rate form (c = 58 m/s)",
