@@ -4,7 +4,7 @@ For every fluid or wall particle i that is not on the free surface:
 
 .. math::
    \underbrace{\sum_j a_{ij}(p_i - p_j)}_{-\rho\langle\nabla^2 p\rangle_i\;/\;\rho}
-   + \frac{\alpha\rho}{\Delta t^2} p_i
+   + \frac{\alpha\rho}{\Delta t^2} \big(p_i - [p^n_i]_{\text{rate}}\big)
    = \gamma\frac{\rho}{\Delta t^2}\frac{n_i - n^0}{n^0}
      \;\Big[-\frac{\rho}{\Delta t}\langle\nabla\cdot u^*\rangle_i\Big]_{\text{mixed}}
 
@@ -22,13 +22,14 @@ compressibility (units 1/Pa; alpha = 1 / (rho c^2) for a sound speed c); ``gamma
 the density error. In the textbook form (``numerics.compressibility_form = "diagonal"``)
 the alpha term stands alone on the left, so it pulls p toward 0 even at rest; in the rate form
 (``"rate"``) the right-hand side also carries :math:`\frac{\alpha\rho}{\Delta t^2} p^n_i`
-(the last pressure), which makes the term :math:`\frac{\alpha\rho}{\Delta t^2}(p_i - p^n_i)`:
-the compressible continuity :math:`\alpha\,Dp/Dt = -\nabla\cdot u` discretised, which vanishes
-once the pressure stops changing, so a state the incompressible solve leaves alone is a fixed
-point of it too (``tests/test_cg.py``), while the shift lifts the matrix's low end (fewer
-CG iterations). The matrix is symmetric (a_ij = a_ji) and, with a Dirichlet particle in every
-connected group or alpha > 0, positive definite, so CG applies. Row i holds only its real entries, in the slots of
-neighbour row i (written in one pass).
+(the last pressure as stored: 0 where ``numerics.clamp_negative_pressure`` clipped it, on the
+free surface, or for a particle that just entered), which makes the term :math:`\frac{\alpha\rho}{\Delta
+t^2}(p_i - p^n_i)`: the compressible continuity :math:`\alpha\,Dp/Dt = -\nabla\cdot u`
+discretised, which vanishes once the pressure stops changing, so a state the incompressible
+solve leaves alone is a fixed point of it too (``tests/test_cg.py``), while the shift lifts the
+matrix's low end (fewer CG iterations). The matrix is symmetric (a_ij = a_ji) and, with a
+Dirichlet particle in every connected group or alpha > 0, positive definite, so CG applies.
+Row i holds only its real entries, in the slots of neighbour row i (written in one pass).
 
 The solve is Jacobi-preconditioned CG on the unknowns of the solved
 particles, warm-started from the last pressure, stopped at a relative
@@ -99,8 +100,8 @@ def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), nb_star
 def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
               nb_start: ti.template(), nb_j: ti.template(), flag: ti.template(), slot: ti.template(),
               re_lap: float, re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float,
-              alpha_rate: float, gamma: float, ratio: float, diag: ti.template(), rhs: ti.template(), rstart: ti.template(),
-              mcount: ti.template(), members: ti.template(), mcol: ti.template(),
+              alpha_rate: float, gamma: float, ratio: float, diag: ti.template(), rhs: ti.template(),
+              rstart: ti.template(), mcount: ti.template(), members: ti.template(), mcol: ti.template(),
               mval: ti.template()) -> ti.i32:
     """One pass over the solved particles (``flag``): particle i is unknown k = slot[i]; its entries
     (columns slot[j], a subset of its neighbours) go to the first ``mcount[k]`` slots of its
