@@ -182,3 +182,25 @@ def test_the_rate_form_of_alpha_keeps_the_incompressible_solution():
         p.dyn.p.from_numpy(p0)
         p_diag = solved(compressibility=1e-6, compressibility_form="diagonal")
         assert np.abs(p_diag - p0).max() > 1e-2 * peak
+
+
+def test_the_rate_form_starts_from_the_incompressible_pressure():
+    # At a run's first step the stored pressure is the layout's 0, not a solve's. With that p^n the
+    # rate form's alpha (p - p^n) / dt^2 would be the diagonal form's pull toward 0, so the first
+    # solve is the incompressible one (PressureSolver.assemble, ``first``). One step of the resting
+    # tank from its lattice: the incompressible solve reads the bottom pressure at 0.73 of rho g h
+    # (the weak density term leaves the rest to the next steps: 0.92, 0.98 at steps 2, 3), the
+    # diagonal form at alpha = 1e-6 at 0.12 (2026-12-18, by hand); 0.6 and 0.3 part the two.
+    from tmps import scene
+    from tmps.simulation import Simulation
+
+    sc = scene.load("hydrostatic")
+    read = {}
+    for form in ("rate", "diagonal"):
+        cfg = sc.config("ci", [{"numerics": {"compressibility": 1e-6, "compressibility_form": form}}])
+        with Simulation(cfg, sc.build(cfg)) as sim:
+            sim.advance()
+            m = sc.measure(sim)
+            read[form] = m["p_bottom"] / m["p_bottom_ref"]
+    assert read["rate"] > 0.6, read
+    assert read["diagonal"] < 0.3, read  # the pull the rule avoids: the test tells them apart

@@ -66,10 +66,10 @@ class Numerics:
                         doc="PPE source: number density (Koshizuka-Oka) or mixed divergence + density (Tanaka-Masunaga)")
     relaxation: float = param(0.01, "", 0.0, 1.0, lo_open=True,
                               doc="gamma: weight of the number-density error in the source term")
-    compressibility: float = param(1e-8, "1/Pa", 0.0, 1e-3,
+    compressibility: float = param(1e-6, "1/Pa", 0.0, 1e-3,
                                    doc="alpha = 1 / (rho c^2): the PPE's artificial compressibility (its form: "
                                    "compressibility_form)")
-    compressibility_form: str = param("diagonal", choices=("diagonal", "rate"),
+    compressibility_form: str = param("rate", choices=("diagonal", "rate"),
                                       doc="the alpha term: alpha p / dt^2 (diagonal: pulls p toward 0, at rest too) "
                                       "or alpha (p - p^n) / dt^2 (rate: alpha Dp/Dt = -div u, nothing at rest)")
     gradient: str = param("pmin", choices=("pmin", "plain"),

@@ -62,7 +62,7 @@ def advance(sim, timers: dict | None = None) -> dict:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n* and surface (density source)
     mark("explicit")
-    sim.solver.assemble(p, nl, d, rho, dt, num, ratio)               # PPE rows + source term
+    sim.solver.assemble(p, nl, d, rho, dt, num, ratio, sim.step == 0)  # PPE rows + source term (step 0: alpha = 0)
     mark("assemble")
     it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter, num.clamp_negative_pressure,
                                num.cg_compression * rho / (dt * dt))  # Jacobi-PCG, warm start

@@ -436,8 +436,15 @@ class PressureSolver:
         place_soa(fb, self.scratch, self.tcol, self.tval)
         self._scratch_tree = fb.finalize()
 
-    def assemble(self, p, nl, d, rho: float, dt: float, num, ratio: float = 1.0) -> None:
+    def assemble(self, p, nl, d, rho: float, dt: float, num, ratio: float = 1.0, first: bool = False) -> None:
         """Build the matrix rows and right-hand side at the predicted state (``ratio``: rho_s/rho_l).
+
+        ``first``: the run's first step, whose stored pressure is the initial state's (0 from a
+        layout), not a solve's. In the rate form that p^n would make alpha (p - p^n) / dt^2 the
+        diagonal form's pull toward 0 (85 % of the resting tank's peak at alpha = 1e-6), and the
+        water would fall nearly free until the pressure built up over an acoustic time; so the
+        first solve is the incompressible one (alpha = 0) and the rate form starts from its
+        pressure. The diagonal form keeps alpha at every step.
 
         The solved particles are numbered by a scan; one pass writes each row into the slots
         of its neighbour row (its entries are a subset of the neighbours); a scan and a copy
@@ -448,9 +455,11 @@ class PressureSolver:
         _mark_solved(p.n, p.info, p.surface, nl.start, self.flag)
         exclusive_scan(self.flag, p.n, self.slot, self.ssums)
         self.rows = rows = int(self.slot[p.n])
+        rate = num.compressibility_form == "rate"
+        alpha = 0.0 if (rate and first) else num.compressibility
         nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, nl.start, nl.j, self.flag,
-                            self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, num.compressibility,
-                            num.compressibility if num.compressibility_form == "rate" else 0.0,
+                            self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, alpha,
+                            alpha if rate else 0.0,
                             num.relaxation, ratio, self.diag, self.rhs, self.rstart, self.mcount,
                             self.members, self.tcol, self.tval))
         exclusive_scan(self.mcount, rows, self.mstart, self.msums)
