@@ -102,14 +102,14 @@ def _g(slope: float, g: float = 9.81) -> list:
 # skin 0.4 d: the sinks, the inflow and the feeder change the particle set at most steps, so the
 # list is rebuilt at most steps' start anyway; a skin of 2 C d lets that list serve x* too (the ci
 # preset, one run each: 1.32 builds a step and 122.6 s against 1.96 and 131.9 s at the 0.2 d
-# default, the same Q and depth). The compressibility in its rate form, alpha (p - p^n) / dt^2 with
-# alpha = 1e-6 1/Pa = 1 / (rho c^2), c = 32 m/s, about 10x the flow's 3-3.75 m/s: the compressible
-# continuity, nothing at rest (tmps/mps/pressure.py); the ci preset, one run each, 2026-12-18: 13.9
-# CG iterations a step against 36.0 at the textbook alpha = 1e-8 on the diagonal, 158.7 against
-# 193.0 s, Q 0.1659 against 0.1655 m^3/s, depth 0.174 against 0.175 m, centre wear 4.5 against 4.6 mm
+# default, the same Q and depth). The compressibility is the global default's rate form, alpha
+# (p - p^n) / dt^2 at alpha = 1e-6 1/Pa = 1 / (rho c^2), c = 32 m/s, about 10x the flow's
+# 3-3.75 m/s (tmps/mps/pressure.py), which was this scene's own first: the ci preset, one run each,
+# 2026-12-18: 13.9 CG iterations a step against 36.0 at the textbook alpha = 1e-8 on the diagonal,
+# 158.7 against 193.0 s, Q 0.1659 against 0.1655 m^3/s, depth 0.174 against 0.175 m, centre wear
+# 4.5 against 4.6 mm
 DEFAULTS = {"physics": {"gravity": _g(0.05)},
-            "numerics": {"spacing": 0.02, "neighbor_skin": 0.4, "compressibility": 1e-6,
-                         "compressibility_form": "rate"},
+            "numerics": {"spacing": 0.02, "neighbor_skin": 0.4},
             "output": {"interval": 0.05, "series_interval": 0.01}, "checkpoint": {"interval": 0.5}}
 
 _CI = {"length": 1.5, "width": 0.3, "discharge": 0.5 * 0.3 / 0.9, "dip": 0.02, "dip_width": 0.2,

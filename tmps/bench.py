@@ -271,26 +271,28 @@ _LEAN = {"courant": 0.4, "re_laplacian": 2.1, "cg_compression": 1e-5}
 #: density error of 0.01 %, ``m_maxError`` in its TimeStepDFSPH.cpp): an RMS compression of 1e-4
 #: left in the step, which bounds the average from above
 _LEAN_DFSPH_STOP = {**_LEAN, "cg_compression": 1e-4}
-#: the compressibility in the rate form, alpha (p - p^n) / dt^2, at alpha = 1 / (rho c^2) with
-#: c = 32 m/s, about 10x the dam break's top speed
-_RATE = {"compressibility": 1e-6, "compressibility_form": "rate"}
+#: the textbook compressibility, alpha p / dt^2 on the diagonal at alpha = 1e-8: the default until
+#: 2026-12-18 (every figure before then), and the naive's PPE's. The default since is the rate form,
+#: alpha (p - p^n) / dt^2 at alpha = 1e-6 = 1 / (rho c^2), c = 32 m/s, about 10x the dam break's top speed
+_TEXTBOOK = {"compressibility": 1e-8, "compressibility_form": "diagonal"}
 #: PPE variants swept by ``tmps bench ppe``: (label, numerics overrides)
 PPE_VARIANTS = [
-    ("density source, gamma 1 (K&O), re_lap 2.1", {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1}),
-    ("density source, gamma 1, alpha 1e-7", {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1,
-                                             "compressibility": 1e-7}),
+    ("density source, gamma 1 (K&O), re_lap 2.1, textbook alpha 1e-8",
+     {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1, **_TEXTBOOK}),
+    ("density source, gamma 1, alpha 1e-7 on the diagonal",
+     {"source": "density", "relaxation": 1.0, "re_laplacian": 2.1, **_TEXTBOOK, "compressibility": 1e-7}),
     ("mixed, gamma 0.2, re_lap 2.1", {"source": "mixed", "relaxation": 0.2, "re_laplacian": 2.1}),
     ("mixed, gamma 0.01, re_lap 2.1", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 2.1}),
     ("mixed, gamma 0.2, re_lap 3.1", {"source": "mixed", "relaxation": 0.2, "re_laplacian": 3.1}),
     ("mixed, gamma 0.01, re_lap 3.1 (default)", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1}),
-    ("mixed, gamma 0.01, re_lap 3.1, alpha 1e-6", {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1,
-                                                   "compressibility": 1e-6}),
-    # alpha in the rate form, alpha (p - p^n) / dt^2: the compressible continuity alpha Dp/Dt = -div u,
-    # which vanishes at rest (the diagonal form above pulls a resting tank's pressure toward 0);
-    # alpha = 1 / (rho c^2): c = 32 m/s at 1e-6, 100 m/s at 1e-7
-    ("default, alpha 1e-7 rate form", {"compressibility": 1e-7, "compressibility_form": "rate"}),
-    ("default, alpha 1e-6 rate form", _RATE),
-    ("lean at compression stop 1e-4, alpha 1e-6 rate form", {**_LEAN_DFSPH_STOP, **_RATE, "dt_max": 5e-3}),
+    ("mixed, gamma 0.01, re_lap 3.1, alpha 1e-6 on the diagonal",
+     {"source": "mixed", "relaxation": 0.01, "re_laplacian": 3.1, **_TEXTBOOK, "compressibility": 1e-6}),
+    # the default's rate form, alpha (p - p^n) / dt^2, is the compressible continuity alpha Dp/Dt =
+    # -div u, which vanishes at rest (the diagonal form pulls a resting tank's pressure toward 0);
+    # alpha = 1 / (rho c^2): c = 32 m/s at the default 1e-6, 100 m/s at 1e-7
+    ("default, alpha 1e-7 rate form", {"compressibility": 1e-7}),
+    ("default with the textbook alpha 1e-8 on the diagonal (the default until 2026-12-18)", _TEXTBOOK),
+    ("lean at compression stop 1e-4, textbook alpha 1e-8", {**_LEAN_DFSPH_STOP, **_TEXTBOOK, "dt_max": 5e-3}),
     ("default, CG tolerance 1e-4", {"cg_tol": 1e-4}),  # fewer iterations: what does the resting tank say?
     ("default, CG tolerance 1e-3", {"cg_tol": 1e-3}),
     ("default, CG tolerance 1e-2", {"cg_tol": 1e-2}),
@@ -401,9 +403,10 @@ NAIVE = {"particles": 398000, "step_s": 2.9, "cg_share": 0.93, "cg_iterations": 
 SPEED_CASES = [("dam break ci (a/d = 12)", "dam_break", "ci", []),
                ("peer tank, d = 10 mm", "dam_break", "peer", []),
                ("peer tank, d = 6.9 mm", "dam_break", "peer", [{"numerics": {"spacing": 0.0069}}]),
-               ("peer tank, d = 6.9 mm, the naive's PPE (density source, gamma 1, re_lap 2.1)", "dam_break",
-                "peer", [{"numerics": {"spacing": 0.0069, "source": "density", "relaxation": 1.0,
-                                       "re_laplacian": 2.1}}]),
+               ("peer tank, d = 6.9 mm, the naive's PPE (density source, gamma 1, re_lap 2.1, alpha 1e-8 "
+                "on the diagonal)", "dam_break", "peer",
+                [{"numerics": {"spacing": 0.0069, "source": "density", "relaxation": 1.0, "re_laplacian": 2.1,
+                               **_TEXTBOOK}}]),
                ("peer tank, d = 6.9 mm, the lean set at cg_compression 1e-4 (courant 0.4, re_lap 2.1)",
                 "dam_break", "peer", [{"numerics": {"spacing": 0.0069, **_LEAN_DFSPH_STOP}}])]
 
@@ -706,7 +709,8 @@ TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {
                       ("a/d 12, courant 0.3", {"courant": 0.3, "dt_max": 5e-3}),
                       ("a/d 12, courant 0.4", {"courant": 0.4, "dt_max": 5e-3}),
                       ("a/d 12, re_lap 2.1", {"re_laplacian": 2.1}),
-                      ("a/d 12, f32", {"precision": "f32"})]
+                      ("a/d 12, f32", {"precision": "f32"}),
+                      ("a/d 12, textbook alpha 1e-8 on the diagonal", _TEXTBOOK)]
 #: (label, overrides by section) of the peer tank in ``tmps bench tradeoff``: at the peer case's own
 #: spacing (10 mm, 54,000 water particles) the defaults, each setting that buys speed, and the
 #: faster sets that combine them; then coarser spacings, so that the plot also compares at equal error
@@ -731,20 +735,26 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, lean at cg_compression 1e-4 (DFSPH's 0.01 %)", {"numerics": _LEAN_DFSPH_STOP}),
                  ("d 10 mm, lean at courant 0.5, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.5}}),
-                 # alpha (p - p^n) / dt^2 with alpha = 1 / (rho c^2), c = 32 m/s: about 10x the top speed
-                 ("d 10 mm, alpha 1e-6 rate form (the defaults otherwise)", {"numerics": _RATE}),
-                 ("d 10 mm, lean at cg_compression 1e-4, alpha 1e-6 rate form",
-                  {"numerics": {**_LEAN_DFSPH_STOP, **_RATE}}),
-                 ("d 10 mm, lean at cg_compression 1e-4, alpha 3e-7 rate form (c = 58 m/s)",
-                  {"numerics": {**_LEAN_DFSPH_STOP, **_RATE, "compressibility": 3e-7}}),
-                 ("d 10 mm, lean at courant 0.5, cg_compression 1e-4, alpha 1e-6 rate form",
-                  {"numerics": {**_LEAN_DFSPH_STOP, **_RATE, "courant": 0.5}}),
-                 ("d 10 mm, lean at courant 0.6, cg_compression 1e-4, alpha 1e-6 rate form",
-                  {"numerics": {**_LEAN_DFSPH_STOP, **_RATE, "courant": 0.6}}),
-                 # a longer step: the Courant guard stopped it at t = 0.171 s (2026-12-17), the top speed
-                 # from at most 3.0 m/s (dt at dt_max = 2 ms) to 5.33 m/s in one step
+                 # the compressibility the defaults had until 2026-12-18 (the rows above now run the rate
+                 # form, alpha (p - p^n) / dt^2 at alpha = 1e-6, c = 32 m/s: about 10x the top speed)
+                 ("d 10 mm, textbook alpha 1e-8 on the diagonal (the defaults otherwise)", {"numerics": _TEXTBOOK}),
+                 ("d 10 mm, lean at cg_compression 1e-4, textbook alpha 1e-8",
+                  {"numerics": {**_LEAN_DFSPH_STOP, **_TEXTBOOK}}),
+                 ("d 10 mm, lean at cg_compression 1e-4, alpha 3e-7 (c = 58 m/s)",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "compressibility": 3e-7}}),
+                 # a longer step: with the textbook alpha the Courant guard stopped it at t = 0.171 s
+                 # (2026-12-17), the top speed from at most 3.0 m/s (dt at dt_max = 2 ms) to 5.33 m/s in
+                 # one step; with the rate form from p = 0 at t = 0.050 s, and from the first step's
+                 # incompressible pressure (the rule since 2026-12-18) it ran through
                  ("d 10 mm, lean at courant 0.6, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6}}),
+                 # at Courant 0.6 the correction moves a particle past skin/2 in half the steps (1.5 builds a step)
+                 ("d 10 mm, skin 0.3 d, lean at courant 0.6, cg_compression 1e-4",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6, "neighbor_skin": 0.3}}),
+                 ("d 10 mm, f32, lean at courant 0.6, cg_compression 1e-4",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6, "precision": "f32"}}),
+                 ("d 10 mm, textbook alpha 1e-8, lean at courant 0.6, cg_compression 1e-4",
+                  {"numerics": {**_LEAN_DFSPH_STOP, **_TEXTBOOK, "courant": 0.6}}),
                  ("d 15 mm (defaults)", {"numerics": {"spacing": 0.015}}),
                  ("d 15 mm, courant 0.4, cg_tol 1e-3", {"numerics": {"spacing": 0.015, **_QUICKER}}),
                  ("d 15 mm, lean", {"numerics": {"spacing": 0.015, **_LEAN}}),
