@@ -14,9 +14,11 @@ from tmps.state import Kind, Particles
 #: experiment by 8-18 % at T = 0.84-1.98 in each of five runs compared, and after that it moves by
 #: several points under any perturbation. Over 18 runs by hand (2026-12-17: Courant 0.1-0.25, relaxation
 #: 0.003-0.3, surface threshold 0.9-0.95, compressibility 1e-6, the density source, and the old
-#: steps clipped to 1.25-5 ms output times) it read 8.9-12.6 %, median 10.8 %: the bound is
-#: the top of that spread plus about a point, so it holds for any run of the same physics and
-#: fails for a front that is off by more than the chaos moves it.
+#: steps clipped to 1.25-5 ms output times) it read 8.9-12.6 %, median 10.8 %; with the rate-form
+#: compressibility, the default since 2026-12-18, 9.4-12.0 %, median 11.1 %, over 13 (the default
+#: and 12 perturbations of the same kinds): the bound is the top of those spreads plus about a
+#: point, so it holds for any run of the same physics and fails for a front that is off by more
+#: than the chaos moves it.
 CI_FRONT_BOUND = 0.135
 #: and how far two such runs (f32 and f64: round-off makes them two draws) may differ: the
 #: width of that spread (8.9 to 12.6 %)
