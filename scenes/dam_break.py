@@ -7,7 +7,8 @@ the low-x wall and spans the tank's full width in y (a few spacings, side
 walls on both sides), so the flow is quasi-2D.
 
 Series: t, front position z (m), T = t sqrt(2g/a), Z = z/a, kinetic energy,
-fluid particles outside the tank. Summary: RMS relative error of Z(T)
+fluid particles behind a wall face (outside the tank below its walls' top, or
+under its floor). Summary: RMS relative error of Z(T)
 against Table 2 over the table's range.
 
 Run time on 2 CPU cores: ``ci`` (a/d = 12, ~2k particles) under a minute;
@@ -105,13 +106,16 @@ def measure(sim) -> dict:
     f = a["kind"] == Kind.FLUID
     x, v = a["x"][f], a["v"][f]
     d = sim.derived.d
-    lx, ly, _ = sim.layout.extra["tank"]
+    lx, ly, lz = sim.layout.extra["tank"]
     aw = sim.layout.extra["a"]
     g = float(np.linalg.norm(sim.derived.gravity))
     z = front(x, d)
     tol = 1e-6 * d  # the wall guard puts particles exactly on a face: allow round-off, nothing more
-    outside = int(np.sum((x[:, 0] < -tol) | (x[:, 0] > lx + tol) | (x[:, 1] < -tol) | (x[:, 1] > ly + tol)
-                         | (x[:, 2] < -tol)))
+    # behind a face that exists: the side walls end at the tank's height, and spray thrown over
+    # them (the `wall` preset's run-up sent a pair to 4.5 a over walls 4 a high) is behind none
+    below_top = x[:, 2] <= lz
+    outside = int(np.sum((below_top & ((x[:, 0] < -tol) | (x[:, 0] > lx + tol) | (x[:, 1] < -tol)
+                                       | (x[:, 1] > ly + tol))) | (x[:, 2] < -tol)))
     return {"t": sim.t, "front": z, "T": sim.t * np.sqrt(2 * g / aw), "Z": z / aw,
             "kinetic_energy": 0.5 * sim.cfg.fluid.density * d**3 * float(np.sum(v * v)),
             "outside": outside}

@@ -21,7 +21,9 @@ def test_surge_hits_far_wall_and_stays_in_the_tank(tmp_path):
     series = (tmp_path / "series.csv").read_text().splitlines()
     Z = np.array([float(r.split(",")[3]) for r in series[1:]])
     assert Z.max() >= cfg.scene.tank_length / cfg.scene.column_width - 0.1
-    # every fluid particle stayed inside the tank's faces through the impact and run-up
+    # every fluid particle stayed inside the tank's faces through the impact and run-up (spray
+    # thrown over the walls' top is behind no face: with the rate-form compressibility a pair of
+    # particles left over the far wall at t = 0.43 s, to 4.5 a over walls 4 a high, 2026-12-18)
     assert s["max_outside"] == 0
 
 
