@@ -16,7 +16,7 @@ def _run_dam_break(steps: int, always_rebuild: bool = False, **numerics):
     cfg = sc.config("ci", [{"numerics": numerics}])
     with Simulation(cfg, sc.build(cfg)) as sim:
         if always_rebuild:
-            sim.refresh_neighbors = lambda force=False: Simulation.refresh_neighbors(sim, force=True)
+            sim.refresh_neighbors = lambda force=False, near_reach=None: Simulation.refresh_neighbors(sim, force=True)
         for _ in range(steps):
             sim.advance()
         a = sim.particles.to_numpy(("id", "x", "v", "p", "kind"))
@@ -50,7 +50,8 @@ def test_verlet_list_changes_nothing():
     # relative move, so the list must be rebuilt inside the step, after the explicit move), against a
     # list built afresh at every check: the Verlet list holds every pair within the kernels' radii,
     # so the two agree to the round-off of sums taken in another order (the particles are sorted at
-    # other moments): the same bounds as above. A missed pair moves a pressure by percent.
+    # other moments): the same bounds as above. A missed pair moves a pressure by percent. The
+    # check before the K&O collision asks only for the pairs within its 0.5 d (``near_reach``).
     verlet, _, (builds, checks) = _run_dam_break(80, courant=0.4, neighbor_skin=0.3)
     every, _, (builds_every, _) = _run_dam_break(80, always_rebuild=True, courant=0.4, neighbor_skin=0.3)
     assert builds_every == checks >= 3 * 80  # every check rebuilt (three or four a step)

@@ -536,9 +536,11 @@ class NeighborList:
 
     def refresh(self, grid, p, r_list: float, r_near: float | None, skin: float,
                 skip_idle: bool = False) -> bool:
-        """Rebuild (:meth:`rebuild`) only if the rows may miss a pair within ``r_list - skin``:
-        the particles changed since the build, or one of them moved more than ``skin / 2``.
-        Returns whether it rebuilt."""
+        """Rebuild (:meth:`rebuild`) only if the rows may miss a pair within ``r_list - skin``
+        (their near parts one within ``r_near - skin``): the particles changed since the build, or
+        one of them moved more than ``skin / 2``. ``skin`` is the slack the next reader allows: the
+        list's own skin, or more for a reader of a shorter radius (``Simulation.refresh_neighbors``,
+        ``near_reach``). Returns whether it rebuilt."""
         self.checks += 1
         if p.version == self.version and _moved(p.n, p.dyn, p.x_built) <= (0.5 * skin) ** 2:
             return False

@@ -176,16 +176,21 @@ class Simulation:
         bed.set_room(self.lo, self.hi, d)
         return bed
 
-    def refresh_neighbors(self, force: bool = False, skip_idle: bool = False) -> bool:
+    def refresh_neighbors(self, force: bool = False, skip_idle: bool = False,
+                          near_reach: float | None = None) -> bool:
         """Bring the neighbour list up to date (a Verlet list: rebuilt, the particles sorted by
         cell first, only when one moved more than skin/2 since the last build or the particle set
         changed). ``force``: rebuild now, idle wall particles given rows unless ``skip_idle`` (the
-        bed's columns and the placement check read wall rows). Returns whether it rebuilt."""
+        bed's columns and the placement check read wall rows). ``near_reach`` (m): the next
+        kernel reads only the pairs within it from the rows' near part, so the rows hold them
+        until a particle moved (r_near - near_reach) / 2, more than skin/2 for a short reach (the
+        K&O collision's 0.5 d). Returns whether it rebuilt."""
         d, num = self.derived, self.cfg.numerics
         if force:
             self.neighbors.rebuild(self.grid, self.particles, d.r_list, d.r_near, skip_idle)
             return True
-        return self.neighbors.refresh(self.grid, self.particles, d.r_list, d.r_near, d.skin,
+        slack = d.skin if near_reach is None else max(d.r_near - near_reach, 0.0)
+        return self.neighbors.refresh(self.grid, self.particles, d.r_list, d.r_near, slack,
                                       num.skip_idle_walls)
 
     # ------------------------------------------------------------------ gravel

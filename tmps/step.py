@@ -52,12 +52,14 @@ def advance(sim, timers: dict | None = None) -> dict:
                           nu * d.lap_coef, g, dt, p.acc, mixed, d.re_n, d.n0,
                           num.surface_threshold, p.nd, p.surface)    # u* = u + dt(nu lap u + g); x* += dt u*; n^k (mixed)
     mark("explicit")
-    sim.refresh_neighbors()                                          # again at x*: the move was up to C d
-    mark("neighbours")
     if num.collision_distance > 0:
+        sim.refresh_neighbors(near_reach=num.collision_distance * d.d)  # at x*, for the collision's short radius only
+        mark("neighbours")
         ops.collision(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, num.collision_distance * d.d,
                       num.collision_restitution, ratio, dt, p.dv)    # K&O: close pairs stop approaching
-        sim.refresh_neighbors()                                      # its move too (rarely past skin/2)
+        mark("explicit")
+    sim.refresh_neighbors()                                          # at x* (and the collision's move): every radius
+    mark("neighbours")
     if not mixed:
         ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                            num.surface_threshold, p.nd, p.surface)   # n* and surface (density source)
