@@ -27,7 +27,9 @@ free surface, or for a particle that just entered), which makes the term :math:`
 t^2}(p_i - p^n_i)`: the compressible continuity :math:`\alpha\,Dp/Dt = -\nabla\cdot u`
 discretised, which vanishes once the pressure stops changing, so a state the incompressible
 solve leaves alone is a fixed point of it too (``tests/test_cg.py``), while the shift lifts the
-matrix's low end (fewer CG iterations). The matrix is symmetric (a_ij = a_ji) and, with a
+matrix's low end (fewer CG iterations). The rate form at alpha = 1e-6 is the default; a run's first solve,
+whose p^n is the layout's 0 and not a solve's, is the incompressible one (alpha = 0: see
+:meth:`PressureSolver.assemble`). The matrix is symmetric (a_ij = a_ji) and, with a
 Dirichlet particle in every connected group or alpha > 0, positive definite, so CG applies.
 Row i holds only its real entries, in the slots of neighbour row i (written in one pass).
 
@@ -444,7 +446,9 @@ class PressureSolver:
         diagonal form's pull toward 0 (85 % of the resting tank's peak at alpha = 1e-6), and the
         water would fall nearly free until the pressure built up over an acoustic time; so the
         first solve is the incompressible one (alpha = 0) and the rate form starts from its
-        pressure. The diagonal form keeps alpha at every step.
+        pressure. The diagonal form keeps alpha at every step. With alpha = 0 that first matrix is
+        definite only with a free-surface (Dirichlet) particle in every body of water, which every
+        scene here has; a closed, brim-full box would need the diagonal form.
 
         The solved particles are numbered by a scan; one pass writes each row into the slots
         of its neighbour row (its entries are a subset of the neighbours); a scan and a copy
