@@ -168,14 +168,130 @@ def test_verlet_list_holds_every_pair_until_a_particle_moved_half_the_skin():
     assert want <= got  # every pair within r is still listed
 
     step = np.zeros((p.n, 3))
-    step[p.n // 2, 0] = 0.51 * s  # one particle past half the skin
+    step[p.n // 2, 0] = 0.51 * s  # one particle past half the skin (the plain rule: no pair check)
     move(step)
-    assert nl.refresh(grid, p, r + s, None, s) and nl.builds == 2
+    assert nl.refresh(grid, p, r + s, None, s, pair_check=False) and nl.builds == 2
     a, got = rows()
     want = brute_pairs(a["x"], r + s, a["kind"] == Kind.DUMMY)
     assert got == {(int(a["id"][i]), int(a["id"][j])) for i, j in want}
 
     p.append(np.array([[0.5, 0.3, 0.2]]), np.array([Kind.FLUID], np.int32), np.array([len(x)]))
     assert nl.refresh(grid, p, r + s, None, s) and nl.builds == 3  # nothing moved, but the set changed
+    for obj in (nl, grid, p):
+        obj.destroy()
+
+
+def _rows_hold(nl, p, r_far, r_near):
+    """Every pair now within ``r_far`` is in its row, and within ``r_near`` in the row's near part
+    (every row; idle walls aside, which have none)."""
+    a = p.to_numpy(("x", "id", "kind"))
+    start, j = nl.to_csr(p.n)
+    near_end = nl.near_end.to_numpy()[: p.n]
+    has_row = np.diff(start) > 0
+    full = {(int(a["id"][i]), int(a["id"][jj])) for i in range(p.n) for jj in j[start[i]:start[i + 1]]}
+    near = {(int(a["id"][i]), int(a["id"][jj])) for i in range(p.n) for jj in j[start[i]:near_end[i]]}
+    dummy = a["kind"] == Kind.DUMMY
+    for r, got in ((r_far, full), (r_near, near)):
+        want = {(int(a["id"][i]), int(a["id"][k])) for i, k in brute_pairs(a["x"], r, dummy | ~has_row)}
+        missing = want - got
+        assert not missing, (r, sorted(missing)[:5])
+
+
+def test_pair_check_keeps_the_list_while_no_pair_closed_in_past_the_skin():
+    # the pair check (DenseGrid.missing) lets particles move past half the skin, up to the grid's
+    # pair reach, as long as no pair closed in past the skin and no mover came near an idle wall.
+    # 1) a blob 1.3 % of the particles, far from the rest, moved as one by 2.5 s (past the skin
+    #    itself): every pair still listed, so the list is kept;
+    # 2) two particles r + 1.1 s apart moved 0.6 s towards each other: now within r, never listed
+    #    at r + s, so the list must be rebuilt;
+    # 3) 40 rounds of random moves (1 % of the particles up to the pair reach, the rest under half
+    #    the skin): after every refresh, kept or rebuilt, the rows hold every pair within r and
+    #    r_near - s (the near part), against brute force, and both outcomes occur
+    rng = np.random.default_rng(5)
+    lo, hi, r, s, near = (0.0, 0.0, 0.0), (1.0, 0.6, 0.4), 0.06, 0.02, 0.045
+    main = cloud(rng, lo, hi, 1100)
+    blob = rng.normal((0.9, 0.5, 0.33), 0.01, (15, 3))
+    pair = np.array([[0.5, 0.05, 0.05], [0.5 + r + 1.1 * s, 0.05, 0.05]])
+    apart = np.concatenate([blob, pair])  # nothing else within r + 4 s of these
+    main = main[np.linalg.norm(main[:, None, :] - apart[None, :, :], axis=-1).min(1) > r + 4 * s]
+    x = np.concatenate([main, blob, pair])
+    kind = np.full(len(x), Kind.FLUID, np.int32)
+    kind[: len(main)][::11] = Kind.DUMMY
+    p = Particles(len(x))
+    p.load(x, kind)
+    grid = GRIDS["dense"](GridSpec(lo, hi, r + s, 2), len(x))
+    nl = NeighborList(len(x), 10)
+    nl.rebuild(grid, p, r + s, near + s)
+    reach = grid.pair_reach(r + s, s)
+    assert reach >= 2.5 * s  # 1.5 (r + s) - r: the blob's move is within it
+
+    def move(step):
+        cap = p.dyn.x.to_numpy()
+        cap[: p.n] += step[p.to_numpy(("id",))["id"]]  # step indexed by particle id
+        p.dyn.x.from_numpy(cap)
+
+    ids = np.arange(len(x))
+    step = np.zeros((len(x), 3))
+    step[(ids >= len(main)) & (ids < len(main) + len(blob))] = (-2.5 * s, 0.0, 0.0)
+    move(step)
+    assert not nl.refresh(grid, p, r + s, near + s, s) and nl.builds == 1 and nl.pair_kept == 1
+    _rows_hold(nl, p, r, near)
+
+    step[:] = 0.0
+    step[-2], step[-1] = (0.6 * s, 0.0, 0.0), (-0.6 * s, 0.0, 0.0)
+    move(step)
+    assert nl.refresh(grid, p, r + s, near + s, s) and nl.builds == 2  # the pair closed in: rebuilt
+    _rows_hold(nl, p, r, near)
+
+    outcomes = set()
+    for _ in range(40):
+        u = rng.normal(size=(len(x), 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        length = rng.uniform(0.0, 0.49 * s, len(x))
+        fast = rng.random(len(x)) < 0.01
+        length[fast] = rng.uniform(0.5 * s, reach, fast.sum())
+        step = u * length[:, None] * 0.5  # a round moves half that: moves since the build add up
+        step[kind == Kind.DUMMY] = 0.0
+        move(step)
+        outcomes.add(nl.refresh(grid, p, r + s, near + s, s))
+        _rows_hold(nl, p, r, near)
+    assert outcomes == {True, False}, outcomes
+    for obj in (nl, grid, p):
+        obj.destroy()
+
+
+def test_pair_check_rebuilds_when_water_comes_near_an_idle_wall():
+    # the floor of the idle-wall test with a skin so wide (0.02 against moves of 0.012-0.016) that
+    # no pair can close in past it: only the idle-wall rule decides. One water particle moved past
+    # half the skin within the water keeps the list; one at the water's edge moved as far into the
+    # cells around an idle wall rebuilds it (that wall needs its row now)
+    d, r, s = 0.01, 0.035, 0.02
+    ax = np.arange(40) * d
+    floor = np.stack(np.meshgrid(ax, ax[:10], [0.0], indexing="ij"), -1).reshape(-1, 3)
+    water = np.stack(np.meshgrid(ax[:15], ax[:10], d * np.arange(1, 4), indexing="ij"), -1).reshape(-1, 3)
+    x = np.concatenate([floor, water])
+    kind = np.concatenate([np.full(len(floor), Kind.WALL), np.full(len(water), Kind.FLUID)]).astype(np.int32)
+    p = particles_from(x, kind)
+    grid = GRIDS["dense"](GridSpec((-0.05, -0.05, -0.05), (0.45, 0.15, 0.1), r + s, 2), len(x))
+    nl = NeighborList(len(x), 10)
+    nl.rebuild(grid, p, r + s, skip_idle=True)
+    idle = (np.diff(nl.to_csr(p.n)[0]) == 0).sum()
+    assert idle > 100  # the case has idle walls
+
+    def shift(k, dx):
+        cap = p.dyn.x.to_numpy()
+        i = int(np.nonzero(p.to_numpy(("id",))["id"] == k)[0][0])
+        cap[i, 0] += dx
+        p.dyn.x.from_numpy(cap)
+
+    inner = len(floor) + int(np.argmin(np.linalg.norm(water - (0.07, 0.05, 0.02), axis=1)))
+    shift(inner, 0.8 * s)  # inside the water, far from every idle wall: kept
+    assert not nl.refresh(grid, p, r + s, None, s, skip_idle=True) and nl.builds == 1
+    shift(inner, -0.8 * s)
+    edge = len(floor) + int(np.argmin(np.linalg.norm(water - (0.14, 0.05, 0.01), axis=1)))
+    shift(edge, 0.6 * s)  # the water's edge moved a cell on towards the idle half: rebuilt
+    assert grid.pair_reach(r + s, s) > 0.6 * s
+    assert nl.refresh(grid, p, r + s, None, s, skip_idle=True) and nl.builds == 2
+    assert (np.diff(nl.to_csr(p.n)[0]) == 0).sum() < idle  # walls near it have their rows now
     for obj in (nl, grid, p):
         obj.destroy()

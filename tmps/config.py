@@ -51,6 +51,8 @@ class Numerics:
     neighbor_skin: float = param(0.2, "d", 0.0, 2.0,
                                  doc="extra neighbour-list radius: the Verlet list is rebuilt once a particle "
                                  "moved half of it (any skin is exact; a thin one rebuilds more often)")
+    pair_check: bool = param(True, doc="a particle past half the skin rebuilds the list only if a pair closed in "
+                             "past the skin (the few such particles search around them; dense grid), else at once")
     grid: str = param("dense", choices=("dense", "sparse"),
                       doc="cell grid: dense counting sort (particles sorted by cell) or sparse pointer blocks")
     skip_idle_walls: bool = param(True, doc="no neighbour row for a wall particle with no water or gravel "

@@ -29,7 +29,12 @@ particles first) only when some particle has moved more than skin/2 since
 the last build, or the particle set changed (``Particles.version``). Two
 particles that each moved at most skin/2 have closed in by at most the skin,
 so every pair now within ``r_list - skin`` (every kernel's radius) was within
-``r_list`` at the build and is in its row. The step asks before the explicit
+``r_list`` at the build and is in its row. A particle past skin/2 rebuilds only
+if a pair closed in that far: the few past half of it search the cells around
+them (the particles still sorted by their cells of the build) for a pair now
+within a reader's radius that the rows lack, or an idle wall they came near
+(:meth:`DenseGrid.missing`), so a jet thrown by its own pressure gradient, its
+neighbours moving with it, keeps the list. The step asks before the explicit
 stage, after its move (x*), after the collision's move and after the pressure
 correction's, so the list is built where it is read and the skin need not
 cover the step's C d.
@@ -285,6 +290,54 @@ def _pairs(dense: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.templat
     return longest
 
 
+@ti.kernel
+def _missing(n: ti.i32, dyn: ti.template(), info: ti.template(), x_built: ti.template(), rows: ti.template(),
+             cells: ti.template(), half2: float, far2: float, r2: float, near2: float, r2_near: float, lo: f64x3,
+             inv_h: float, dims: ivec3, reach: ti.template()) -> ti.i32:
+    """Pairs the rows lack that a reader needs, after moves since the build of at most
+    :meth:`DenseGrid.pair_reach`: now within sqrt(far2) but at the build not within the list's
+    sqrt(r2), or now within sqrt(near2) but then not within the near part's sqrt(r2_near); and
+    idle wall particles (no row) now within :func:`idle_halo` cells of a mover.
+
+    A pair closes in by at most |d_i| + |d_j| (d: the move since the build), so one the rows lack
+    has a particle that moved more than half the slack (``half2``). Each such particle looks
+    through the cells within :func:`idle_halo` of its own now; their particles are still sorted by
+    where they stood at the build, and a partner now within ``r - slack`` stood within
+    ``r - slack + |d_j|`` of it, inside those cells while the move is within the pair reach. An
+    idle wall is one with no mover in those cells at the build (:func:`_idle_wall`): a mover that
+    moved in since, past half the slack, counts as a lacking pair, one that moved less is covered
+    by the margin as before. A moved wall particle (an inflow's, the bed's) counts as one too: the
+    check does not follow moving walls. A moved particle with no partner closing in, or one moving
+    with its neighbours (a jet thrown by its own pressure gradient), costs its own search and no
+    rebuild."""
+    missing = 0
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads: moved particles come in clusters
+        xi = dyn[i].x
+        xb = x_built[i]
+        if (xi - xb).norm_sqr() > half2:
+            if not _moving(info[i].kind):
+                missing += 1
+            else:
+                halo = ti.static(idle_halo(reach))
+                ci = cell_of(xi, lo, inv_h, dims)
+                z0 = ti.max(ci[2] - halo, 0)
+                z1 = ti.min(ci[2] + halo, dims[2] - 1)
+                for ox, oy in ti.ndrange((-halo, halo + 1), (-halo, halo + 1)):
+                    cx, cy = ci[0] + ox, ci[1] + oy
+                    if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
+                        first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
+                        last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
+                        for j in range(first, last):
+                            if j != i:
+                                now2 = (dyn[j].x - xi).norm_sqr()
+                                was2 = (x_built[j] - xb).norm_sqr()
+                                idle = info[j].kind == WALL and rows[j] == 0
+                                lacks = now2 < far2 and (was2 >= r2 or (now2 < near2 and was2 >= r2_near))
+                                missing += ti.select(idle or lacks, 1, 0)
+    return missing
+
+
 class DenseGrid:
     """Counting-sort cell grid; :meth:`bin` reorders the particles by cell."""
 
@@ -323,6 +376,21 @@ class DenseGrid:
         return int(_pairs(True, p.n, p.dyn, p.info, self.start, self.movers, int(skip_idle), r_list * r_list,
                           r_near * r_near, lo, inv_h, dims, self.spec.reach, split, nl.width, nl.count,
                           nl.near, nl.pad))
+
+    def pair_reach(self, r_list: float, slack: float) -> float:
+        """The largest move since the sort :meth:`missing` can follow: a partner now within
+        ``r_list - slack`` of a particle then stood within the :func:`idle_halo` cells around it."""
+        return idle_halo(self.spec.reach) * self.spec.h - (r_list - slack)
+
+    def missing(self, p, nl, r_list: float, r_near: float, slack: float) -> int:
+        """Pairs within ``r_list - slack`` (``r_near - slack`` in the near part) the rows of ``nl``
+        lack, and idle walls a moved mover came near (:func:`_missing`), every particle having
+        moved at most :meth:`pair_reach` since the sort."""
+        lo, inv_h, dims = self.spec.args()
+        near = max(r_near - slack, 0.0)
+        return int(_missing(p.n, p.dyn, p.info, p.x_built, nl.count, self.start, (0.5 * slack) ** 2,
+                            (r_list - slack) ** 2, r_list * r_list, near * near, r_near * r_near, lo, inv_h,
+                            dims, self.spec.reach))
 
     def destroy(self) -> None:
         self._tree.destroy()
@@ -399,6 +467,11 @@ class SparseGrid:
                           r_near * r_near, lo, inv_h, dims, self.spec.reach, split, nl.width, nl.count,
                           nl.near, nl.pad))
 
+    def pair_reach(self, r_list: float, slack: float) -> float:
+        """No pair check here (the cells' lists were filled from positions since moved): a
+        particle past half the slack rebuilds."""
+        return -math.inf
+
     def destroy(self) -> None:
         self._tree.destroy()
 
@@ -410,12 +483,16 @@ GRIDS = {"dense": DenseGrid, "sparse": SparseGrid}
 
 
 @ti.kernel
-def _moved(n: ti.i32, dyn: ti.template(), x_built: ti.template()) -> float:
-    """max_i |x_i - x_built_i|^2 over the live particles (walls too: an inflow and the bed move them)."""
+def _moved(n: ti.i32, dyn: ti.template(), x_built: ti.template(), half2: float) -> ti.types.vector(2, ti.f64):
+    """max_i |x_i - x_built_i|^2 over the live particles (walls too: an inflow and the bed move
+    them), and how many moved more than sqrt(half2)."""
     worst = 0.0
+    moved = 0
     for i in range(n):
-        ti.atomic_max(worst, (dyn[i].x - x_built[i]).norm_sqr())
-    return worst
+        m2 = (dyn[i].x - x_built[i]).norm_sqr()
+        ti.atomic_max(worst, m2)
+        moved += ti.select(m2 > half2, 1, 0)
+    return ti.Vector([worst, moved], ti.f64)
 
 
 @ti.kernel
@@ -450,6 +527,12 @@ def _compact(n: ti.i32, count: ti.template(), near: ti.template(), start: ti.tem
         near_end[i] = start[i] + near[i]
 
 
+#: the pair check (:meth:`DenseGrid.missing`) costs each particle past half the slack a search of
+#: 343 cells where a row's takes 125, so past this share of them it would cost 5 % of the search pass
+#: (itself two thirds of a build) on top of the build it may not save: rebuild at once
+PAIR_CHECK_SHARE = 0.02
+
+
 class NeighborList:
     """CSR rows of neighbour indices within ``r_list``; grows on overflow.
 
@@ -471,6 +554,7 @@ class NeighborList:
         self.skip_idle = False  # whether that build skipped the idle wall particles
         self.builds = 0     # builds so far (refresh and rebuild)
         self.checks = 0     # refresh calls so far
+        self.pair_kept = 0  # refresh calls a particle past half the slack, kept by the pair check
 
     def _alloc_rows(self):
         fb = ti.FieldsBuilder()
@@ -535,15 +619,27 @@ class NeighborList:
         return total
 
     def refresh(self, grid, p, r_list: float, r_near: float | None, skin: float,
-                skip_idle: bool = False) -> bool:
+                skip_idle: bool = False, pair_check: bool = True) -> bool:
         """Rebuild (:meth:`rebuild`) only if the rows may miss a pair within ``r_list - skin``
         (their near parts one within ``r_near - skin``): the particles changed since the build, or
         one of them moved more than ``skin / 2``. ``skin`` is the slack the next reader allows: the
         list's own skin, or more for a reader of a shorter radius (``Simulation.refresh_neighbors``,
-        ``near_reach``). Returns whether it rebuilt."""
+        ``near_reach``). With ``pair_check``, when every particle moved at most the grid's
+        ``pair_reach`` and few (:data:`PAIR_CHECK_SHARE`) more than half the skin, those few look
+        for a pair the rows lack (:meth:`DenseGrid.missing`) and the list is rebuilt only if one
+        does. Returns whether it rebuilt."""
         self.checks += 1
-        if p.version == self.version and _moved(p.n, p.dyn, p.x_built) <= (0.5 * skin) ** 2:
-            return False
+        r_near = r_list if r_near is None else min(r_near, r_list)
+        if p.version == self.version:
+            half2 = (0.5 * skin) ** 2
+            worst, moved = (float(v) for v in _moved(p.n, p.dyn, p.x_built, half2))
+            if worst <= half2:
+                return False
+            reach = grid.pair_reach(r_list, skin)
+            if pair_check and reach > 0 and worst <= reach * reach and moved <= PAIR_CHECK_SHARE * p.n:
+                if grid.missing(p, self, r_list, r_near, skin) == 0:
+                    self.pair_kept += 1
+                    return False
         self.rebuild(grid, p, r_list, r_near, skip_idle)
         return True
 

@@ -191,7 +191,7 @@ class Simulation:
             return True
         slack = d.skin if near_reach is None else max(d.r_near - near_reach, 0.0)
         return self.neighbors.refresh(self.grid, self.particles, d.r_list, d.r_near, slack,
-                                      num.skip_idle_walls)
+                                      num.skip_idle_walls, num.pair_check)
 
     # ------------------------------------------------------------------ gravel
     @property
