@@ -47,8 +47,7 @@ def test_neighbor_list_equals_brute_force(grid_name, reach, near):
     grid.bin(p)
     nl = NeighborList(len(x), 10, width=4)  # deliberately too small: the rows and the list must grow
     nl.build(grid, p, r, near * r)
-    start, j = nl.to_csr(p.n)
-    near_end = nl.near_end.to_numpy()[: p.n]
+    start, j, near_end = nl.to_csr(p.n, near=True)
     a = p.to_numpy(("x", "id", "kind"))
     # the sort is a permutation that keeps each particle's id with its position
     assert sorted(a["id"].tolist()) == ids.tolist()
@@ -67,6 +66,12 @@ def test_neighbor_list_equals_brute_force(grid_name, reach, near):
         assert (dist[:k] < near * r).all() and (dist[k:] >= near * r).all()
     if near == 1.0:
         np.testing.assert_array_equal(near_end, start[1:])
+    # the kernels' view: row i is j[start[i] .. end[i]-1] of the field read (the padding when unsplit)
+    first, end, stored = nl.start.to_numpy()[: p.n], nl.end.to_numpy()[: p.n], nl.j.to_numpy()
+    np.testing.assert_array_equal(end - first, np.diff(start))
+    np.testing.assert_array_equal(nl.near_end.to_numpy()[: p.n] - first, near_end - start[:-1])
+    for i in range(0, p.n, 7):
+        np.testing.assert_array_equal(stored[first[i]:end[i]], j[start[i]:start[i + 1]])
     for obj in (nl, grid, p):
         obj.destroy()
 
@@ -185,8 +190,7 @@ def _rows_hold(nl, p, r_far, r_near):
     """Every pair now within ``r_far`` is in its row, and within ``r_near`` in the row's near part
     (every row; idle walls aside, which have none)."""
     a = p.to_numpy(("x", "id", "kind"))
-    start, j = nl.to_csr(p.n)
-    near_end = nl.near_end.to_numpy()[: p.n]
+    start, j, near_end = nl.to_csr(p.n, near=True)
     has_row = np.diff(start) > 0
     full = {(int(a["id"][i]), int(a["id"][jj])) for i in range(p.n) for jj in j[start[i]:start[i + 1]]}
     near = {(int(a["id"][i]), int(a["id"][jj])) for i in range(p.n) for jj in j[start[i]:near_end[i]]}

@@ -74,7 +74,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     lap_coef = 2 * 3 / (n0 * lam * d * d)
     surface = p.surface.to_numpy()[: p.n]
     p.nd.fill(-1.0)
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, lap_coef,
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, lap_coef,
                           ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re * d, n0, 0.97, p.nd, p.surface)
     lap = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(lap[interior, 0], 6.0, rtol=1e-9)
@@ -89,7 +89,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     # x + dt u, exactly (to round-off), for every particle
     x0 = p.to_numpy(("x",))["x"]
     g, dt = np.array([0.5, -1.0, -9.81]), 0.01
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
                           False, re * d, n0, 0.97, p.nd, p.surface)
     b = p.to_numpy(("x", "v"))
     np.testing.assert_allclose(b["v"], v + dt * g, rtol=0, atol=1e-12 * np.abs(v).max())
@@ -115,7 +115,7 @@ def test_fused_density_with_the_longer_laplacian_row():
     v[:, 0] = np.sum(a * a, axis=1)
     p.dyn.v.from_numpy(v.astype(a.dtype))
     p.nd.fill(-1.0)
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re_lap * d, 6 / (n0_lap * lam * d * d),
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re_lap * d, 6 / (n0_lap * lam * d * d),
                           ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re_n * d, n0, 0.97, p.nd, p.surface)
     np.testing.assert_allclose(p.acc.to_numpy()[: p.n][interior, 0], 6.0, rtol=1e-9)
     # the same sums as number_density's over the same slots: a few ulps (see above)

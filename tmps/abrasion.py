@@ -125,7 +125,7 @@ class Bed:
         fb.dense(ti.i, max(1, self.id_range)).place(claim)
         tree = fb.finalize()
         most = gather(particles.n, self.slots, self.id_range, particles.dyn, particles.info, neighbors.start,
-                      neighbors.j, self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal,
+                      neighbors.end, neighbors.j, self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal,
                       self.partners, self.npartners, self.members, claim, radius, d)
         tree.destroy()
         if most > MAX_PARTNERS:
@@ -245,7 +245,8 @@ def _is_slot(pid, id_range, column_of, surface_id):
 
 @ti.kernel
 def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info: ti.template(),
-           start: ti.template(), nbr: ti.template(), column_of: ti.template(), surface_id: ti.template(),
+           start: ti.template(), end: ti.template(), nbr: ti.template(), column_of: ti.template(),
+           surface_id: ti.template(),
            x: ti.template(), x0: ti.template(), n0: ti.template(), normal: ti.template(), partners: ti.template(),
            npartners: ti.template(), members: ti.template(), claim: ti.template(), radius: float,
            d: float) -> ti.i32:
@@ -272,7 +273,7 @@ def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info:
             k = ti.atomic_add(npartners[s], 1)
             if k < MAX_PARTNERS:
                 partners[s, k] = s
-            for q in range(start[i], start[i + 1]):
+            for q in range(start[i], end[i]):
                 j = nbr[q]
                 t = _is_slot(info[j].id, id_range, column_of, surface_id)
                 if t >= 0 and t != s and (dyn[j].x - dyn[i].x).norm() <= radius:
@@ -282,7 +283,7 @@ def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info:
     for i in range(n):  # each surface particle bids for the wall and dummy particles beneath it
         s = _is_slot(info[i].id, id_range, column_of, surface_id)
         if s >= 0:
-            for q in range(start[i], start[i + 1]):
+            for q in range(start[i], end[i]):
                 j = nbr[q]
                 kind = info[j].kind
                 pid = info[j].id

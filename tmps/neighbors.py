@@ -19,7 +19,7 @@ boundary cell (the stability guard reports it).
 only count toward their neighbours' density) and, on request, idle wall
 particles (no water or gravel near: free-surface, p = 0, with or without a
 row), the indices of all particles within ``r_list`` (itself excluded) as
-CSR rows ``start[i] .. start[i+1]-1`` of ``j``, built in one search pass;
+rows ``start[i] .. end[i]-1`` of ``j``, built in one search pass;
 those within the shorter ``r_near`` (number density, gradient, contacts:
 re_n + skin) come first, up to ``near_end[i]``.
 The list grows (a new SNode tree) when it overflows.
@@ -502,29 +502,36 @@ def _mark_built(n: ti.i32, dyn: ti.template(), x_built: ti.template()):
 
 
 @ti.kernel
-def _compact(n: ti.i32, count: ti.template(), near: ti.template(), start: ti.template(), pad: ti.template(),
-             width: ti.i32, j: ti.template(), near_end: ti.template(), split: ti.template()):
-    """Copy each padded row to its CSR slots. With ``split`` (tagged entries, :func:`_keep`) the
-    near ones first: a stable partition by the tag bit, branch-free (each entry goes to the next
-    near or the next far slot by a select); without, a plain copy, which LLVM vectorises (on the
-    lean peer tank, whose list and near radii are one, 8.0 against 13.8 ms, medians of 28
-    alternating builds in one process, by hand, 2026-12-17)."""
+def _compact(n: ti.i32, count: ti.template(), near: ti.template(), offsets: ti.template(), pad: ti.template(),
+             width: ti.i32, j: ti.template(), start: ti.template(), near_end: ti.template(), end: ti.template()):
+    """Copy each padded row of tagged entries (:func:`_keep`) to its CSR slots from
+    ``offsets[i]``, the near ones first: a stable partition by the tag bit, branch-free (each
+    entry goes to the next near or the next far slot by a select)."""
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         base = i * width
-        a = start[i]
-        if ti.static(split):
-            b = start[i] + near[i]   # next far slot
-            for m in range(count[i]):
-                v = pad[base + m]
-                tag = v & 1
-                j[ti.select(tag == 1, a, b)] = v >> 1
-                a += tag
-                b += 1 - tag
-        else:
-            for m in range(count[i]):
-                j[a + m] = pad[base + m]
-        near_end[i] = start[i] + near[i]
+        a = offsets[i]
+        b = offsets[i] + near[i]   # next far slot
+        for m in range(count[i]):
+            v = pad[base + m]
+            tag = v & 1
+            j[ti.select(tag == 1, a, b)] = v >> 1
+            a += tag
+            b += 1 - tag
+        start[i] = offsets[i]
+        near_end[i] = offsets[i] + near[i]
+        end[i] = offsets[i] + count[i]
+
+
+@ti.kernel
+def _padded(n: ti.i32, count: ti.template(), width: ti.i32, start: ti.template(), near_end: ti.template(),
+            end: ti.template()):
+    """Rows read where the search wrote them (all near: no partition to make): row i is
+    ``pad[i * width ..]``."""
+    for i in range(n):
+        start[i] = i * width
+        near_end[i] = i * width + count[i]
+        end[i] = i * width + count[i]
 
 
 #: the pair check (:meth:`DenseGrid.missing`) costs each particle past half the slack a search of
@@ -534,10 +541,15 @@ PAIR_CHECK_SHARE = 0.02
 
 
 class NeighborList:
-    """CSR rows of neighbour indices within ``r_list``; grows on overflow.
+    """Neighbour rows within ``r_list``; grows on overflow.
 
-    A build is one search pass into rows padded to ``width`` slots, a scan of the row
-    lengths and a copy into the compact rows (cheaper than a second search pass).
+    A build is one search pass into rows padded to ``width`` slots and a scan of the row lengths
+    (``offsets``: where each row would start in a compact CSR, its room in any array laid out by
+    rows, such as the PPE's scratch). Rows split into a near and a far part are then copied,
+    partitioned, into compact CSR slots (cheaper than a second search pass); rows all near are
+    read where the search wrote them, in the padding (on the lean 6.9 mm tank the copy took
+    25 ms of a 160 ms build). Either way kernels read row i as ``j[start[i] .. end[i]-1]``, its
+    near part ``j[start[i] .. near_end[i]-1]``.
     """
 
     def __init__(self, capacity: int, slots: int, width: int = 64):
@@ -550,22 +562,30 @@ class NeighborList:
         self._alloc_slots(slots)
         self._alloc_pad(width)
         self.total = 0
+        self.split = True   # whether the last build's rows were split (compact) or read padded
         self.version = -1   # Particles.version at the last build (-1: never built)
         self.skip_idle = False  # whether that build skipped the idle wall particles
         self.builds = 0     # builds so far (refresh and rebuild)
         self.checks = 0     # refresh calls so far
         self.pair_kept = 0  # refresh calls a particle past half the slack, kept by the pair check
 
+    @property
+    def j(self):
+        """The field the rows' entries are read from: the compact CSR slots, or the padding."""
+        return self._compact_j if self.split else self.pad
+
     def _alloc_rows(self):
         fb = ti.FieldsBuilder()
         self.count = ti.field(ti.i32)
         self.near = ti.field(ti.i32)
-        self.near_end = ti.field(ti.i32)
         self.start = ti.field(ti.i32)
+        self.near_end = ti.field(ti.i32)
+        self.end = ti.field(ti.i32)
+        self.offsets = ti.field(ti.i32)
         self.sums = ti.field(ti.i32)
-        for f in (self.count, self.near, self.near_end):
+        for f in (self.count, self.near, self.start, self.near_end, self.end):
             fb.dense(ti.i, self.capacity).place(f)
-        fb.dense(ti.i, self.capacity + 1).place(self.start)
+        fb.dense(ti.i, self.capacity + 1).place(self.offsets)
         fb.dense(ti.i, block_count(self.capacity) + 1).place(self.sums)
         self._rows_tree = fb.finalize()
 
@@ -574,8 +594,8 @@ class NeighborList:
             self._tree.destroy()
         self.slots = int(slots)
         fb = ti.FieldsBuilder()
-        self.j = ti.field(ti.i32)
-        fb.dense(ti.i, self.slots).place(self.j)
+        self._compact_j = ti.field(ti.i32)
+        fb.dense(ti.i, self.slots).place(self._compact_j)
         self._tree = fb.finalize()
 
     def _alloc_pad(self, width: int):
@@ -591,20 +611,25 @@ class NeighborList:
         """Fill the rows for the live particles; returns the number of pairs stored.
 
         Each row lists its neighbours within ``r_near`` (default ``r_list``) first: those are
-        slots ``start[i] .. near_end[i]-1``, for the kernels of the shorter radius.
+        slots ``start[i] .. near_end[i]-1`` of :attr:`j`, for the kernels of the shorter radius.
         ``skip_idle``: no rows for idle wall particles (dense grid only; see ``_pairs``).
         """
         r_near = r_list if r_near is None else min(r_near, r_list)
-        split = r_near < r_list  # rows tagged near/far and partitioned, else stored as found
+        split = r_near < r_list  # rows tagged near/far and partitioned, else read as found
         longest = grid.pairs(p, r_list, r_near, split, self, skip_idle)
         if longest > self.width:  # a row overflowed its padding: widen and search again
             self._alloc_pad(int(longest * 1.25) + 1)
             grid.pairs(p, r_list, r_near, split, self, skip_idle)
-        exclusive_scan(self.count, p.n, self.start, self.sums)
-        total = int(self.start[p.n])
-        if total > self.slots:
+        exclusive_scan(self.count, p.n, self.offsets, self.sums)
+        total = int(self.offsets[p.n])
+        if total > self.slots:  # the compact slots, and the room of arrays laid out by rows
             self._alloc_slots(int(total * 1.25) + 1)
-        _compact(p.n, self.count, self.near, self.start, self.pad, self.width, self.j, self.near_end, split)
+        self.split = split
+        if split:
+            _compact(p.n, self.count, self.near, self.offsets, self.pad, self.width, self._compact_j, self.start,
+                     self.near_end, self.end)
+        else:
+            _padded(p.n, self.count, self.width, self.start, self.near_end, self.end)
         self.total = total
         return total
 
@@ -643,9 +668,16 @@ class NeighborList:
         self.rebuild(grid, p, r_list, r_near, skip_idle)
         return True
 
-    def to_csr(self, n: int):
-        start = self.start.to_numpy()[: n + 1]
-        return start, self.j.to_numpy()[: start[-1]]
+    def to_csr(self, n: int, near: bool = False):
+        """The rows as a compact CSR on the host: ``(start, j)`` with row i ``j[start[i]:start[i+1]]``,
+        and with ``near`` the ends of their near parts too: ``(start, j, near_end)``."""
+        count = self.count.to_numpy()[:n].astype(np.int64)
+        at = self.start.to_numpy()[:n].astype(np.int64)
+        start = np.concatenate([[0], np.cumsum(count)])
+        j = self.j.to_numpy()[np.repeat(at - start[:-1], count) + np.arange(start[-1])]
+        if not near:
+            return start, j
+        return start, j, start[:-1] + self.near.to_numpy()[:n]
 
     def destroy(self) -> None:
         for tree in (self._rows_tree, self._tree, self._pad_tree):

@@ -48,7 +48,7 @@ def advance(sim, timers: dict | None = None) -> dict:
     mixed = num.source == "mixed"
     sim.refresh_neighbors()                                          # Verlet list: rebuilt if one moved > skin/2
     mark("neighbours")
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_lap,
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, d.re_lap,
                           nu * d.lap_coef, g, dt, p.acc, mixed, d.re_n, d.n0,
                           num.surface_threshold, p.nd, p.surface)    # u* = u + dt(nu lap u + g); x* += dt u*; n^k (mixed)
     mark("explicit")

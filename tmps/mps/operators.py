@@ -92,7 +92,7 @@ def _surface_flag(kind, nd_i, beta, n0):
 
 @ti.kernel
 def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                      nb_end: ti.template(), nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
+                      nb_end: ti.template(), nb_stop: ti.template(), nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
                       dt: float, acc: ti.template(), density: ti.template(), re_n: float, n0: float, beta: float,
                       nd: ti.template(), surface: ti.template()):
     """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid and solid).
@@ -129,7 +129,7 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                         s += weight_sq(r2, re_n)
                         if in_solve(info[j].kind) and not same_body(info, i, j):
                             lap += (dyn[j].v - vi) * weight_sq(r2, re_lap)
-                for k in range(k_far, nb_start[i + 1]):
+                for k in range(k_far, nb_stop[i]):
                     j = nb_j[k]
                     if in_solve(info[j].kind) and not same_body(info, i, j):
                         lap += (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
