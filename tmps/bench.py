@@ -748,7 +748,8 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  # incompressible pressure (the rule since 2026-12-18) it ran through
                  ("d 10 mm, lean at courant 0.6, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6}}),
-                 # at Courant 0.6 the correction moves a particle past skin/2 in half the steps (1.5 builds a step)
+                 # at Courant 0.6 the correction moves a particle past skin/2 in half the steps (1.5 builds a
+                 # step; 1.14 since the pair check keeps the list for most of them)
                  ("d 10 mm, skin 0.3 d, lean at courant 0.6, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6, "neighbor_skin": 0.3}}),
                  ("d 10 mm, f32, lean at courant 0.6, cg_compression 1e-4",
