@@ -21,7 +21,7 @@ def _run_dam_break(steps: int, always_rebuild: bool = False, **numerics):
             sim.advance()
         a = sim.particles.to_numpy(("id", "x", "v", "p", "kind"))
         rows = sim.neighbors.total
-        builds = (sim.neighbors.builds, sim.neighbors.checks)
+        builds = (sim.neighbors.builds, sim.neighbors.checks, sim.neighbors.pair_kept)
     order = np.argsort(a["id"])
     return {k: v[order] for k, v in a.items()}, rows, builds
 
@@ -52,10 +52,13 @@ def test_verlet_list_changes_nothing():
     # so the two agree to the round-off of sums taken in another order (the particles are sorted at
     # other moments): the same bounds as above. A missed pair moves a pressure by percent. The
     # check before the K&O collision asks only for the pairs within its 0.5 d (``near_reach``).
-    verlet, _, (builds, checks) = _run_dam_break(80, courant=0.4, neighbor_skin=0.3)
-    every, _, (builds_every, _) = _run_dam_break(80, always_rebuild=True, courant=0.4, neighbor_skin=0.3)
+    verlet, _, (builds, checks, kept) = _run_dam_break(80, courant=0.4, neighbor_skin=0.3)
+    every, _, (builds_every, _, _) = _run_dam_break(80, always_rebuild=True, courant=0.4, neighbor_skin=0.3)
     assert builds_every == checks >= 3 * 80  # every check rebuilt (three or four a step)
     assert builds < 0.5 * checks             # the skin saves builds even here
+    # the pair check kept the list past half the skin at some checks (92 of 320 when written), so
+    # its rows are among those compared
+    assert kept > 0
     np.testing.assert_allclose(verlet["x"], every["x"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(verlet["v"], every["v"], rtol=0, atol=1e-7)
     pmax = np.abs(every["p"]).max()

@@ -89,6 +89,16 @@ def test_empty_cells_and_single_particle():
             obj.destroy()
 
 
+def _floor_with_water(d):
+    """A floor of 40 x 10 wall particles of spacing d, three layers of water over its 15 left
+    columns: (floor, water, x, kind)."""
+    ax = np.arange(40) * d
+    floor = np.stack(np.meshgrid(ax, ax[:10], [0.0], indexing="ij"), -1).reshape(-1, 3)
+    water = np.stack(np.meshgrid(ax[:15], ax[:10], d * np.arange(1, 4), indexing="ij"), -1).reshape(-1, 3)
+    kind = np.concatenate([np.full(len(floor), Kind.WALL), np.full(len(water), Kind.FLUID)]).astype(np.int32)
+    return floor, water, np.concatenate([floor, water]), kind
+
+
 def test_idle_walls_get_no_rows_and_the_rest_are_unchanged():
     # a floor of wall particles with water over its left half only: a wall particle with no water
     # near has no row; every other row is exactly the brute-force one. "Near" is cell-based: water
@@ -98,11 +108,7 @@ def test_idle_walls_get_no_rows_and_the_rest_are_unchanged():
     # farthest corner of that block) never
     d, r = 0.01, 0.035
     reach, h = 2, 0.035 / 2
-    ax = np.arange(40) * d
-    floor = np.stack(np.meshgrid(ax, ax[:10], [0.0], indexing="ij"), -1).reshape(-1, 3)
-    water = np.stack(np.meshgrid(ax[:15], ax[:10], d * np.arange(1, 4), indexing="ij"), -1).reshape(-1, 3)
-    x = np.concatenate([floor, water])
-    kind = np.concatenate([np.full(len(floor), Kind.WALL), np.full(len(water), Kind.FLUID)]).astype(np.int32)
+    floor, water, x, kind = _floor_with_water(d)
     p = particles_from(x, kind)
     grid = GRIDS["dense"](GridSpec((-0.05, -0.05, -0.05), (0.45, 0.15, 0.1), r, reach), len(x))
     grid.bin(p)
@@ -270,11 +276,7 @@ def test_pair_check_rebuilds_when_water_comes_near_an_idle_wall():
     # half the skin within the water keeps the list; one at the water's edge moved as far into the
     # cells around an idle wall rebuilds it (that wall needs its row now)
     d, r, s = 0.01, 0.035, 0.02
-    ax = np.arange(40) * d
-    floor = np.stack(np.meshgrid(ax, ax[:10], [0.0], indexing="ij"), -1).reshape(-1, 3)
-    water = np.stack(np.meshgrid(ax[:15], ax[:10], d * np.arange(1, 4), indexing="ij"), -1).reshape(-1, 3)
-    x = np.concatenate([floor, water])
-    kind = np.concatenate([np.full(len(floor), Kind.WALL), np.full(len(water), Kind.FLUID)]).astype(np.int32)
+    floor, water, x, kind = _floor_with_water(d)
     p = particles_from(x, kind)
     grid = GRIDS["dense"](GridSpec((-0.05, -0.05, -0.05), (0.45, 0.15, 0.1), r + s, 2), len(x))
     nl = NeighborList(len(x), 10)

@@ -217,6 +217,17 @@ def _idle_wall(info, movers, i, ci, dims, reach: ti.template()):
 
 
 @ti.func
+def _column(cells, cx, cy, z0, z1, dims):
+    """The slot range of cells z0..z1 of column (cx, cy) on the dense grid (particles sorted by
+    cell, z fastest: one contiguous range); empty for a column outside the grid."""
+    first, last = 0, 0
+    if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
+        first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
+        last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
+    return first, last
+
+
+@ti.func
 def _row_columns(i, xi, ci, dyn, cells, dims, reach: ti.template(), pad, base, width, r2, r2_near,
                  split: ti.template()):
     """Row i on the dense grid: particles are sorted by cell with z fastest, so the
@@ -226,13 +237,10 @@ def _row_columns(i, xi, ci, dyn, cells, dims, reach: ti.template(), pad, base, w
     z0 = ti.max(ci[2] - reach, 0)
     z1 = ti.min(ci[2] + reach, dims[2] - 1)
     for ox, oy in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):  # serial: small code
-        cx, cy = ci[0] + ox, ci[1] + oy
-        if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
-            first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
-            last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
-            for j in range(first, last):
-                if j != i:
-                    mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m, split)
+        first, last = _column(cells, ci[0] + ox, ci[1] + oy, z0, z1, dims)
+        for j in range(first, last):
+            if j != i:
+                mn, m = _keep(pad, base, width, (dyn[j].x - xi).norm_sqr(), r2, r2_near, j, mn, m, split)
     return mn, m
 
 
@@ -324,17 +332,14 @@ def _missing(n: ti.i32, dyn: ti.template(), info: ti.template(), x_built: ti.tem
                 z0 = ti.max(ci[2] - halo, 0)
                 z1 = ti.min(ci[2] + halo, dims[2] - 1)
                 for ox, oy in ti.ndrange((-halo, halo + 1), (-halo, halo + 1)):
-                    cx, cy = ci[0] + ox, ci[1] + oy
-                    if cx >= 0 and cx < dims[0] and cy >= 0 and cy < dims[1]:
-                        first = cells[linear(ti.Vector([cx, cy, z0]), dims)]
-                        last = cells[linear(ti.Vector([cx, cy, z1]), dims) + 1]
-                        for j in range(first, last):
-                            if j != i:
-                                now2 = (dyn[j].x - xi).norm_sqr()
-                                was2 = (x_built[j] - xb).norm_sqr()
-                                idle = info[j].kind == WALL and rows[j] == 0
-                                lacks = now2 < far2 and (was2 >= r2 or (now2 < near2 and was2 >= r2_near))
-                                missing += ti.select(idle or lacks, 1, 0)
+                    first, last = _column(cells, ci[0] + ox, ci[1] + oy, z0, z1, dims)
+                    for j in range(first, last):
+                        if j != i:
+                            now2 = (dyn[j].x - xi).norm_sqr()
+                            was2 = (x_built[j] - xb).norm_sqr()
+                            idle = info[j].kind == WALL and rows[j] == 0
+                            lacks = now2 < far2 and (was2 >= r2 or (now2 < near2 and was2 >= r2_near))
+                            missing += ti.select(idle or lacks, 1, 0)
     return missing
 
 
