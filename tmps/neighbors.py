@@ -335,11 +335,14 @@ def _missing(n: ti.i32, dyn: ti.template(), info: ti.template(), x_built: ti.tem
                     first, last = _column(cells, ci[0] + ox, ci[1] + oy, z0, z1, dims)
                     for j in range(first, last):
                         if j != i:
-                            now2 = (dyn[j].x - xi).norm_sqr()
-                            was2 = (x_built[j] - xb).norm_sqr()
-                            idle = info[j].kind == WALL and rows[j] == 0
-                            lacks = now2 < far2 and (was2 >= r2 or (now2 < near2 and was2 >= r2_near))
-                            missing += ti.select(idle or lacks, 1, 0)
+                            if info[j].kind == WALL and rows[j] == 0:  # an idle wall in the cells
+                                missing += 1
+                            else:
+                                now2 = (dyn[j].x - xi).norm_sqr()
+                                if now2 < far2:  # far2 >= near2: the near radius is the shorter
+                                    was2 = (x_built[j] - xb).norm_sqr()
+                                    if was2 >= r2 or (now2 < near2 and was2 >= r2_near):
+                                        missing += 1
     return missing
 
 
@@ -561,10 +564,11 @@ class NeighborList:
         if capacity >= 2**30:  # a padded entry is 2 j + near in an int32
             raise ValueError(f"neighbour list capacity {capacity}: allowed below 2^30 particles")
         self.capacity = capacity
-        self._tree = None
+        self._tree = None       # the compact slots' tree: allocated by the first split build
         self._pad_tree = None
         self._alloc_rows()
-        self._alloc_slots(slots)
+        self.slots = int(slots)  # room for the compact rows (and for arrays laid out by rows)
+        self._compact_j = None
         self._alloc_pad(width)
         self.total = 0
         self.split = True   # whether the last build's rows were split (compact) or read padded
@@ -594,10 +598,11 @@ class NeighborList:
         fb.dense(ti.i, block_count(self.capacity) + 1).place(self.sums)
         self._rows_tree = fb.finalize()
 
-    def _alloc_slots(self, slots: int):
+    def _alloc_compact(self):
+        """The compact slots split rows are copied into (``slots`` of them); rows all near are read
+        in the padding and need none."""
         if self._tree is not None:
             self._tree.destroy()
-        self.slots = int(slots)
         fb = ti.FieldsBuilder()
         self._compact_j = ti.field(ti.i32)
         fb.dense(ti.i, self.slots).place(self._compact_j)
@@ -628,9 +633,11 @@ class NeighborList:
         exclusive_scan(self.count, p.n, self.offsets, self.sums)
         total = int(self.offsets[p.n])
         if total > self.slots:  # the compact slots, and the room of arrays laid out by rows
-            self._alloc_slots(int(total * 1.25) + 1)
+            self.slots = int(total * 1.25) + 1
         self.split = split
         if split:
+            if self._compact_j is None or self._compact_j.shape[0] != self.slots:
+                self._alloc_compact()
             _compact(p.n, self.count, self.near, self.offsets, self.pad, self.width, self._compact_j, self.start,
                      self.near_end, self.end)
         else:
