@@ -64,7 +64,8 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     a = np.array([3.0, -2.0, 0.5])
     fdt = x.dtype
     p.dyn.p.from_numpy((x @ a).astype(fdt))
-    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0, p.acc)
+    # (with the default floor of 0.5 d: no lattice pair is that close, so it changes nothing)
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0, p.acc, 0.5 * d)
     g = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(g[interior], np.broadcast_to(a, g[interior].shape), rtol=1e-9, atol=1e-9)
     # Laplacian of |x|^2 is 2 D0 = 6, exactly, for the lambda of eq. (9)
@@ -126,13 +127,16 @@ def test_fused_density_with_the_longer_laplacian_row():
         obj.destroy()
 
 
+@pytest.mark.parametrize("floor", [0.0, 0.7])
 @pytest.mark.parametrize("form", sorted(ops.GRADIENT_FORMS))
-def test_pressure_gradient_matches_brute_force_off_lattice(form):
+def test_pressure_gradient_matches_brute_force_off_lattice(form, floor):
     # off the lattice (jittered by up to 0.2 d) the sum of r_ij / r^2 w_ij over a row is not
     # zero, so the one-pass pmin form, sum (p_j - p_i) q + (p_i - p^_i) sum q, is tested
     # against the textbook sum (p_j - p^_i) q written out pair by pair; the pressure field
-    # is curved, so p^_i is not simply the lowest lattice neighbour. f64, the same terms
-    # added in another order: 1e-9 of the largest component is round-off, not a formula slip
+    # is curved, so p^_i is not simply the lowest lattice neighbour. With a floor (0.7 d, so
+    # that pairs of this jitter fall under it) a closer pair's term is r_ij w(r^) / (r^ r),
+    # r^ = max(r, floor). f64, the same terms added in another order: 1e-9 of the largest
+    # component is round-off, not a formula slip
     re, d, m = 2.1, 0.01, 9
     rng = np.random.default_rng(7)
     x = lattice_block(m, d) + rng.uniform(-0.2 * d, 0.2 * d, (m**3, 3))
@@ -145,18 +149,23 @@ def test_pressure_gradient_matches_brute_force_off_lattice(form):
     nl.build(grid, p, re * d * 1.01)
     n0, _ = lattice_reference(re)
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0,
-                          ops.GRADIENT_FORMS[form], p.acc)
+                          ops.GRADIENT_FORMS[form], p.acc, floor * d)
     got = np.empty((len(x), 3))
     got[p.to_numpy(("id",))["id"]] = p.acc.to_numpy()[: p.n]
     r = x[None, :, :] - x[:, None, :]  # r[i, j] = x_j - x_i
     r2 = np.einsum("ijk,ijk->ij", r, r)
     near = (r2 > 0) & (r2 < (re * d) ** 2)
-    w = np.where(near, re * d / np.sqrt(np.where(near, r2, 1.0)) - 1.0, 0.0)
+    dist = np.sqrt(np.where(near, r2, 1.0))
+    capped = near & (dist < floor * d)
+    if floor > 0:
+        assert capped.sum() >= 20  # the cap's branch is exercised (66 ordered pairs under 0.7 d here)
+    rh = np.maximum(dist, floor * d)
+    w = np.where(near, re * d / rh - 1.0, 0.0)
     if form == "pmin":
         pref = np.minimum(pres, np.where(near, pres[None, :], np.inf).min(1))
     else:
         pref = pres
-    q = r * (w / np.where(near, r2, 1.0))[:, :, None]
+    q = r * (w / (rh * dist))[:, :, None]
     want = 3.0 / n0 * np.einsum("ij,ijk->ik", pres[None, :] - pref[:, None], q)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
     for obj in (nl, grid, p):

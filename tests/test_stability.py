@@ -65,3 +65,26 @@ def test_cg_not_converging_stops_the_run():
     with Simulation(cfg, sc.build(cfg)) as sim:
         with pytest.raises(StabilityError, match=r"pressure CG did not converge at step 1.*cg_max_iter = 2"):
             sim.advance()
+
+
+def test_water_squeezed_into_the_side_gap_stays_bounded():
+    # The peer tank at its own 10 mm: the 0.30 m column in the 0.31 m tank leaves a one-spacing
+    # gap at the y = 0.31 wall, into which the collapsing water is squeezed. With the lean set at
+    # Courant 0.5 and the 1e-5 stop, a pair there met at 0.10 d (the correction sent one in at
+    # 1.9 m/s from 0.31 d), and with the gradient's 1/r^2 pair term uncapped
+    # (numerics.gradient_floor = 0) the pair shot a particle through the side wall at 37.6 m/s:
+    # the run stopped at step 31, t = 0.061 s (this host, 2026-12-18). With the floor (the
+    # default, 0.5 d) the top speed peaks at 3.0 m/s by step 27 and falls. The bound: twice the
+    # speed of a fall from the column's top, 2 sqrt(2 g 0.6 m) = 6.9 m/s; the surge's front
+    # runs at 2 sqrt(g H) = 4.9 m/s only once the column has fallen (t ~ 0.3 s), so at t < 0.08 s
+    # a particle past 6.9 m/s was thrown by a pair, not by the flow.
+    sc = scene.load("dam_break")
+    cfg = sc.config("peer", [{"numerics": {"courant": 0.5, "re_laplacian": 2.1, "cg_compression": 1e-5},
+                              "output": {"vtu": False}}])
+    assert cfg.numerics.gradient_floor == 0.5
+    bound = 2 * math.sqrt(2 * 9.81 * cfg.scene.column_height)
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        top = [sim.advance()["vmax"] for _ in range(40)]  # the guard would raise on an escape
+    assert sim.t < 0.08
+    assert max(top) < bound, f"top speed {max(top):.3g} m/s at step {int(np.argmax(top)) + 1}"
+    assert max(top) > 2.0  # the squeeze happened: the gap's water runs up the wall at 2-3 m/s

@@ -77,6 +77,9 @@ class Numerics:
     gradient: str = param("pmin", choices=("pmin", "plain"),
                           doc="pressure gradient with p_j - min(p) (K&O, stable) or p_j - p_i (the paper's form)")
     clamp_negative_pressure: bool = param(True, doc="set negative PPE solutions to 0 before the gradient")
+    gradient_floor: float = param(0.5, "d", 0.0, 1.0, hi_open=True,
+                                  doc="a pair closer than this pushes in the pressure gradient as hard as at "
+                                  "it (the pair term's 1/r^2 capped; 0: uncapped, the paper's kernel)")
     collision_distance: float = param(0.5, "d", 0.0, 1.0, hi_open=True,
                                       doc="K&O collision: pairs closer than this approach no further (0 turns it off)")
     collision_restitution: float = param(0.2, "", 0.0, 1.0, doc="restitution of the K&O particle collision")

@@ -70,7 +70,8 @@ def advance(sim, timers: dict | None = None) -> dict:
                                num.cg_compression * rho / (dt * dt))  # Jacobi-PCG, warm start
     mark("cg")
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
-                          ops.GRADIENT_FORMS[num.gradient], p.acc)  # grad p at x*
+                          ops.GRADIENT_FORMS[num.gradient], p.acc,
+                          num.gradient_floor * d.d)                  # grad p at x*, close pairs capped
     ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho, ratio)           # u += -dt/rho_i grad p; x += dt u'
     mark("correct")
     sim.refresh_neighbors()                                          # and after that move, for the guard and gravel

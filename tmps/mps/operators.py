@@ -266,7 +266,7 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
 @ti.kernel
 def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
                       nb_end: ti.template(), nb_j: ti.template(), re_n: float, n0: float, form: ti.template(),
-                      grad: ti.template()):
+                      grad: ti.template(), r_floor: float):
     """<grad p>_i of the fluid particles (eq. 7), times D0 / n0, in one of two forms.
 
     ``form`` 0, plain (the paper):  sum_j (p_j - p_i) r_ij / r^2 w_ij
@@ -274,6 +274,19 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
 
     Both are exact for a linear field on the full lattice; pmin adds a
     repulsion between close particles that suppresses tensile clumping.
+
+    A pair closer than ``r_floor`` (m; ``numerics.gradient_floor`` d) pushes as hard as at
+    ``r_floor``: its term is r_ij w(r^) / (r^ r) with r^ = max(r, r_floor), which is the
+    textbook r_ij w / r^2 at r >= r_floor (0 keeps the kernel as it is). Without it the term
+    grows as 1/r^2: on the peer tank at d = 10 mm (the lean set at Courant 0.5 with the 1e-5
+    stop) water squeezed into the one-spacing gap between the column and a side wall met a
+    partner at 0.10 d (the correction had sent it in at 1.9 m/s from 0.31 d, after the K&O
+    collision at x*), w = 20 there, and the pair's term, 200 times a lattice pair's, shot one
+    particle through the wall at 37.6 m/s (step 31, t = 0.061 s); the fast set (Courant 0.4,
+    gamma 0.2, nu = 0) the same way at step 27. With the floor at the collision's 0.5 d both
+    ran through (12.8 and 13.2 % front error) and the lean set at Courant 0.6 kept its front
+    (12.3 against 12.4 %, 224 against 227 steps): in healthy flow no pair is that close.
+
     One pass over the row: with q_j = r_ij / r^2 w_ij,
 
         sum_j (p_j - p^_i) q_j = sum_j (p_j - p_i) q_j + (p_i - p^_i) sum_j q_j,
@@ -283,6 +296,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
     values that cancel), so the split rounds like the two-pass form.
     """
     re2 = re_n * re_n
+    floor2 = r_floor * r_floor
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         gvec = ti.Vector([0.0, 0.0, 0.0])
@@ -300,9 +314,11 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                         pj = dyn[j].p
                         if ti.static(form == 1):
                             pref = ti.min(pref, pj)
-                        w = weight_sq(r2, re_n)
-                        if w > 0.0:
+                        w = weight_sq(ti.max(r2, floor2), re_n)
+                        if w > 0.0 and r2 > 0.0:  # (a pair on one spot has no direction)
                             q = w / r2 * rij
+                            if r2 < floor2:  # closer than the floor: w(r^) / (r^ r), r^ = r_floor
+                                q = w / (r_floor * ti.sqrt(r2)) * rij
                             gvec += (pj - pi) * q
                             if ti.static(form == 1):
                                 qsum += q
