@@ -756,6 +756,8 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  # step; 1.14 since the pair check keeps the list for most of them)
                  ("d 10 mm, skin 0.3 d, lean at courant 0.6, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6, "neighbor_skin": 0.3}}),
+                 ("d 10 mm, lean at courant 0.6, cg_compression 1e-4, gradient_floor 0 (uncapped)",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6, "gradient_floor": 0.0}}),
                  # a still longer step: the preset's 2 ms cap binds (4 ms stopped on the Courant guard)
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8}}),
