@@ -297,6 +297,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
     """
     re2 = re_n * re_n
     floor2 = r_floor * r_floor
+    w_floor = weight_sq(floor2, re_n)  # w at the floor, once (0 without a floor)
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         gvec = ti.Vector([0.0, 0.0, 0.0])
@@ -314,11 +315,11 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                         pj = dyn[j].p
                         if ti.static(form == 1):
                             pref = ti.min(pref, pj)
-                        w = weight_sq(ti.max(r2, floor2), re_n)
-                        if w > 0.0 and r2 > 0.0:  # (a pair on one spot has no direction)
+                        w = weight_sq(r2, re_n)  # 0 for a pair on one spot: no direction
+                        if w > 0.0:
                             q = w / r2 * rij
                             if r2 < floor2:  # closer than the floor: w(r^) / (r^ r), r^ = r_floor
-                                q = w / (r_floor * ti.sqrt(r2)) * rij
+                                q = w_floor / (r_floor * ti.sqrt(r2)) * rij
                             gvec += (pj - pi) * q
                             if ti.static(form == 1):
                                 qsum += q
