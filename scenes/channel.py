@@ -20,7 +20,9 @@ depth (by default the Manning normal depth for ``manning_n``) and delivers Q
 exactly (:mod:`tmps.inflow`); the channel starts full, at that depth and
 the inflow velocity. Outflow: water and gravel past ``length`` + 2 d (the
 bed runs on to ``length`` + 4 d, so nothing falls off an edge first), behind
-the moving wall, or over a side wall are deleted. Gravel: ``supply`` m^3/min
+the moving wall, or over a side wall are deleted (at the next neighbour-list
+build, at most ``numerics.outflow_wait`` steps later: at the channel's
+Courant 0.2 they move on 0.6 d at most first). Gravel: ``supply`` m^3/min
 (solid volume by default; ``supply_basis`` = bulk with ``porosity``), shares
 ``share1`` .. ``share81`` by volume, entering at ``entry_x`` just above the
 water surface (centre one half-extent plus d above the inflow depth),
@@ -99,10 +101,12 @@ def _g(slope: float, g: float = 9.81) -> list:
     return [g * math.sin(th), 0.0, -g * math.cos(th)]
 
 
-# skin 0.4 d: the sinks, the inflow and the feeder change the particle set at most steps, so the
-# list is rebuilt at most steps' start anyway; a skin of 2 C d lets that list serve x* too (the ci
-# preset, one run each: 1.32 builds a step and 122.6 s against 1.96 and 131.9 s at the 0.2 d
-# default, the same Q and depth). The compressibility is the global default's rate form, alpha
+# skin 0.4 d: the inflow and the feeder change the particle set every few steps, so the list is
+# rebuilt at those steps' start anyway; a skin of 2 C d lets that list serve x* too (the ci preset,
+# one run each: 1.32 builds a step and 122.6 s against 1.96 and 131.9 s at the 0.2 d default, the
+# same Q and depth). The outflow waits for a build (numerics.outflow_wait): stepped in turn to 0.5 s
+# (2026-12-18, by hand), 0.79 builds a step at 0.4 d, 1.88 at 0.3 d (0.76x), 0.78 at 0.6 d (0.89x:
+# longer rows). The compressibility is the global default's rate form, alpha
 # (p - p^n) / dt^2 at alpha = 1e-6 1/Pa = 1 / (rho c^2), c = 32 m/s, about 10x the flow's
 # 3-3.75 m/s (tmps/mps/pressure.py), which was this scene's own first: the ci preset, one run each,
 # 2026-12-18: 13.9 CG iterations a step against 36.0 at the textbook alpha = 1e-8 on the diagonal,
@@ -217,7 +221,7 @@ def build(cfg) -> Layout:
              ((-big, -big, -big), (x_back + 0.5 * d, big, big)),          # behind the moving wall
              ((-big, -big, wall_top), (big, 0.0, big)),                   # over the side walls
              ((-big, W, wall_top), (big, big, big)),
-             ((-big, -big, hi[2] - 3 * d), (big, big, big))]              # the top of the box
+             ((-big, -big, hi[2] - 4 * d), (big, big, big))]              # the top of the box
     feeder, n_solid, n_bodies = None, 0, 0
     if s.supply > 0:
         shares = dict(zip(CLASSES, (s.share1, s.share8, s.share32, s.share81)))

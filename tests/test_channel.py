@@ -65,7 +65,7 @@ def ci_run(tmp_path_factory):
     sc = scene.load("channel")
     cfg = sc.config("ci", [{"run": {"t_end": 0.2}, "scene": {"spin_up": 0.05},
                             "output": {"interval": 0.1, "series_interval": 0.005},
-                            "checkpoint": {"interval": 0.05, "keep": 3}}])
+                            "checkpoint": {"interval": 0.04, "keep": 3}}])
     info = runner.run(sc, cfg, out, progress=False)
     report.make_report(out)
     return out, info, cfg
@@ -113,9 +113,9 @@ def test_feeder_places_gravel_on_schedule(ci_run):
 
 def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
     """The channel's whole state survives a checkpoint: the soluble moving wall, the outflow sink,
-    the feeder's schedule, the gravel in flight, the bed and the hop records. Resumed from the
-    fixture's checkpoint at t = 0.15 s, the run reaches the fixture's final state bit for bit (on the
-    CPU every sum adds in a fixed order, README "Reproducibility")."""
+    the feeder's schedule, the gravel in flight, the bed and the hop records (the outflow's wait:
+    the lone-particle test below). Resumed from the fixture's checkpoint at t = 0.16 s, the run reaches the fixture's final state
+    bit for bit (on the CPU every sum adds in a fixed order, README "Reproducibility")."""
     out, info, cfg = ci_run
     done = sorted(ckpt.folder(out).glob("ckpt_*.npz"))
     mid = [f for f in done if 0.145 < ckpt.load(f)["meta"]["t"] < 0.19]
@@ -192,3 +192,89 @@ def test_saltation_tracker_measures_a_hop():
     assert rec["hops"][0] == 1
     assert per["1"]["hop_length"] == pytest.approx(0.2)
     assert per["1"]["hop_height"] == pytest.approx(0.03 * np.sin(np.pi / 2), rel=1e-9)
+
+
+def test_the_outflow_waits_for_a_list_build_but_never_past_outflow_wait_steps():
+    # a deletion renumbers the particles and forces a neighbour-list build, so the outflow waits for
+    # the build the particles' moves bring anyway (tmps.simulation.Simulation.drain), or for the end
+    # of the numerics.outflow_wait-th step after the last deletion: a water particle entering a sink
+    # is seen there at no more than outflow_wait - 1 step ends (a sink needs outflow_wait spacings of
+    # room inside the domain box, checked at construction)
+    from tmps.simulation import Simulation
+    from tmps.state import Kind
+
+    sc = scene.load("channel")
+    cfg = sc.config("ci", [{"output": {"vtu": False}}])
+    wait = cfg.numerics.outflow_wait
+    seen = {}  # id -> the step it was first seen in a sink
+    waited = 0
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        lo = np.array([s[0] for s in sim.sinks])
+        hi = np.array([s[1] for s in sim.sinks])
+        for _ in range(24):
+            sim.advance()
+            a = sim.particles.to_numpy(("x", "kind", "id"))
+            x = a["x"][a["kind"] == Kind.FLUID]
+            ids = a["id"][a["kind"] == Kind.FLUID]
+            inside = ((x[:, None, :] >= lo) & (x[:, None, :] <= hi)).all(axis=2).any(axis=1)
+            for i in ids[inside]:
+                first = seen.setdefault(int(i), sim.step)
+                assert sim.step - first < wait - 1, (int(i), first, sim.step)
+                waited = max(waited, sim.step - first + 1)
+    # the test saw the outflow wait at all (at ci's 1 to 3 m/s water leaves every step or two)
+    assert waited >= 1 and len(seen) > 0
+
+
+def test_a_sink_too_close_to_the_domain_box_is_refused():
+    # a sink 2 d below the box's top at outflow_wait 3: a particle could rise out of the box before
+    # it is deleted; the error names the parameter and its range
+    from tmps.errors import ConfigError
+    from tmps.simulation import Layout, Simulation
+
+    from helpers import make_cfg
+
+    d = 0.02
+    cfg = make_cfg(numerics={"spacing": d, "outflow_wait": 3})
+    x = np.array([[0.1, 0.1, 0.1]])
+    lay = Layout(x=x, kind=np.array([1]), lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0),
+                 sinks=[((-9.0, -9.0, 1.0 - 2 * d), (9.0, 9.0, 9.0))])
+    with pytest.raises(ConfigError, match="outflow_wait"):
+        Simulation(cfg, lay)
+
+
+def test_a_lone_particle_in_a_sink_goes_at_the_outflow_wait_and_a_restart_keeps_the_count(tmp_path):
+    # no gravity, one water particle drifting 0.01 d a step into a sink: the list is built once at
+    # the start and not again for 10 steps (skin/2 = 0.1 d), so the outflow's own count decides. It
+    # deletes at the step ends 3 and 6 (outflow_wait 3 after the last at 0): the particle, in the
+    # sink from step 5 on, is gone at step 6. A run restored from a checkpoint at step 5 must
+    # delete at step 6 too, not count its wait from the restart (that would be step 8)
+    from helpers import make_cfg
+
+    from tmps.simulation import Layout, Simulation
+    from tmps.state import Kind
+
+    d = 0.02
+    cfg = make_cfg(numerics={"spacing": d, "outflow_wait": 3}, physics={"gravity": [0.0, 0.0, 0.0]})
+    lay = Layout(x=np.array([[0.5 - 0.045 * d, 0.5, 0.5]]), kind=np.array([Kind.FLUID]),
+                 v=np.array([[0.2, 0.0, 0.0]]), lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0),
+                 sinks=[((0.5, -9.0, -9.0), (9.0, 9.0, 9.0))])
+
+    def present(sim):
+        return sim.particles.n == 1
+
+    with Simulation(cfg, lay) as sim:
+        assert sim.dt == pytest.approx(1e-3)  # dt_max: 0.2 m/s x 1 ms = 0.01 d a step
+        alive = []
+        for _ in range(5):
+            sim.advance()
+            alive.append(present(sim))
+        assert alive == [True] * 5 and sim.particles.to_numpy(("x",))["x"][0, 0] > 0.5  # in the sink
+        path = ckpt.save(tmp_path, sim, {}, keep=1)
+        assert sim.neighbors.builds == 1  # only the first, so only the count deletes
+        sim.advance()
+        assert not present(sim) and sim.step == 6
+    with Simulation(cfg, lay) as again:
+        again.restore(ckpt.load(path))
+        assert present(again) and again.step == 5
+        again.advance()
+        assert not present(again)

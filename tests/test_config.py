@@ -126,3 +126,7 @@ def test_bench_row_filter_refuses_text_that_matches_no_row(capsys):
     assert "needs --only" in capsys.readouterr().err
     assert cli.main(["bench", "interleave", "--only", "f32", "--file", "/dev/null"]) == 2
     assert "'d 10 mm, f32' runs in another precision" in capsys.readouterr().err
+    # the channel's rows and the peer tank's are two scenes, so one run takes one kind: a channel
+    # filter beside a peer one matches no peer row, and the error lists the rows
+    assert cli.main(["bench", "interleave", "--only", "channel ci", "--only", "lean", "--file", "/dev/null"]) == 2
+    assert "'channel ci' matches no peer tradeoff row" in capsys.readouterr().err

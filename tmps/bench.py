@@ -1020,30 +1020,37 @@ def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]
             r["sim"].destroy()
 
 
+#: (label, overrides) of the channel's ci preset in ``tmps bench interleave``: the outflow deleted
+#: at every step's end (the rule until 2026-12-18: a deletion renumbers the particles and forces a
+#: neighbour-list build) against the default, which waits for the build the moves bring anyway
+INTERLEAVE_CHANNEL = [("channel ci, outflow deleted every step (outflow_wait 0)", {"numerics": {"outflow_wait": 0}}),
+                      ("channel ci, outflow at the next list build (outflow_wait 3, the default)", {})]
+#: simulated time of the channel rows (after the spin-up, with gravel on its way)
+INTERLEAVE_CHANNEL_T = 0.5
+
+
 def bench_interleave(args) -> None:
-    """The peer tank's ``tmps bench tradeoff`` rows chosen by ``--only``, stepped in turn in one
-    process (:func:`interleave`): their speeds against one another on a noisy host."""
+    """The peer tank's ``tmps bench tradeoff`` rows chosen by ``--only``, or the channel's
+    :data:`INTERLEAVE_CHANNEL` rows, stepped in turn in one process (:func:`interleave`): their
+    speeds against one another on a noisy host."""
     from . import backend, scene
 
     if not args.only:
-        raise TmpsError("tmps bench interleave needs --only TEXT (the peer rows of `tmps bench tradeoff` to step "
-                        "in turn; each simulation holds its particles in memory at once)")
-    rows = select(TRADEOFF_PEER, args.only, "peer tradeoff")
+        raise TmpsError("tmps bench interleave needs --only TEXT (the peer rows of `tmps bench tradeoff` or the "
+                        "'channel ci' rows to step in turn; each simulation holds its particles in memory at once)")
+    channel = all(o.lstrip("=").lower().startswith("channel") for o in args.only)
+    rows = select(INTERLEAVE_CHANNEL if channel else TRADEOFF_PEER, args.only,
+                  "channel interleave" if channel else "peer tradeoff")
     for label, over in rows:
         if over.get("numerics", {}).get("precision", "f64") != "f64":
             raise TmpsError(f"tmps bench interleave: row {label!r} runs in another precision, which needs a "
                             f"process of its own (ti.init fixes it); leave it out")
     backend.init(args.arch, "f64")
+    if channel:
+        return _interleave_channel(args, rows)
     sc = scene.load("dam_break")
     t_end = 0.05 if args.quick else sc.config("peer").run.t_end
-    shown = [0.0]
-
-    def progress(t):  # one line every hundredth of a simulated second: an interleaved run takes minutes
-        if t >= shown[0] + 0.01:
-            shown[0] = t
-            print(f"interleave: t = {t:.2f} of {t_end:g} s", file=sys.stderr, flush=True)
-
-    res = interleave(sc, "peer", rows, t_end, progress)
+    res = interleave(sc, "peer", rows, t_end, _progress_lines(t_end))
     base = next((r for r in res if "failed" not in r), None)
     lines = [f"The peer tank (`dam_break --preset peer`) to t = {t_end:g} s, f64, one simulation per row stepped in "
              "turn in one process (the one furthest behind in simulated time next), so the host's noise falls on "
@@ -1060,6 +1067,43 @@ def bench_interleave(args) -> None:
                      f"{r['t_timed'] / r['wall'] * 3600:.3g} | {r['cg']:.1f} | {r['builds']:.2f} | {100 * err:.1f} % | "
                      f"{(r['t_timed'] / r['wall']) / (base['t_timed'] / base['wall']):.2f}x |")
     append(args.file, "Settings stepped in turn", lines, args.arch)
+
+
+def _progress_lines(t_end: float):
+    """A progress callback for :func:`interleave`: one line every hundredth of a simulated second
+    (an interleaved run takes minutes)."""
+    shown = [0.0]
+
+    def progress(t):
+        if t >= shown[0] + 0.01:
+            shown[0] = t
+            print(f"interleave: t = {t:.2f} of {t_end:g} s", file=sys.stderr, flush=True)
+
+    return progress
+
+
+def _interleave_channel(args, rows) -> None:
+    from . import scene
+
+    sc = scene.load("channel")
+    t_end = 0.05 if args.quick else INTERLEAVE_CHANNEL_T
+    res = interleave(sc, "ci", rows, t_end, _progress_lines(t_end))
+    base = next((r for r in res if "failed" not in r), None)
+    lines = [f"The channel's `ci` preset (gravel fed, erodible bed) to t = {t_end:g} s, f64, one simulation per row "
+             "stepped in turn in one process (the one furthest behind in simulated time next). Wall time: the steps "
+             "alone after each row's first (no output). Q and depth: the scene's summary, after its 0.2 s spin-up.", "",
+             "| setting | steps | stepping wall s | ms a step | mean CG it | builds a step | Q error | depth vs Manning "
+             "| speed against the first row |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in res:
+        if "failed" in r:
+            lines.append(f"| {r['label']} | failed at t = {r['t']:.3f} s: {r['failed'].replace('|', '/')} ||||||||")
+            continue
+        s = r["summary"]
+        depth = s["depth_measured"] / s["depth_normal_manning"] - 1
+        lines.append(f"| {r['label']} | {r['steps']} | {r['wall']:.1f} | {1e3 * r['wall'] / max(r['steps'] - 1, 1):.0f} "
+                     f"| {r['cg']:.1f} | {r['builds']:.2f} | {100 * s['discharge_error']:+.2f} % | {100 * depth:+.2f} % | "
+                     f"{(r['t_timed'] / r['wall']) / (base['t_timed'] / base['wall']):.2f}x |")
+    append(args.file, "Settings stepped in turn: the channel", lines, args.arch)
 
 
 def main(args) -> int:

@@ -53,6 +53,10 @@ class Numerics:
                                  "moved half of it (any skin is exact; a thin one rebuilds more often)")
     pair_check: bool = param(True, doc="a particle past half the skin rebuilds the list only if a pair closed in "
                              "past the skin (the few such particles search around them; dense grid), else at once")
+    outflow_wait: int = param(3, "steps", 0, 10,
+                              doc="water and gravel in a sink are deleted at the next neighbour-list build (a "
+                              "deletion renumbers the particles and forces one) or after this many steps; 0: "
+                              "every step. A sink needs this many spacings of room inside the domain box")
     grid: str = param("dense", choices=("dense", "sparse"),
                       doc="cell grid: dense counting sort (particles sorted by cell) or sparse pointer blocks")
     skip_idle_walls: bool = param(True, doc="no neighbour row for a wall particle with no water or gravel "

@@ -656,7 +656,7 @@ class NeighborList:
         return total
 
     def refresh(self, grid, p, r_list: float, r_near: float | None, skin: float,
-                skip_idle: bool = False, pair_check: bool = True) -> bool:
+                skip_idle: bool = False, pair_check: bool = True, before_rebuild=None) -> bool:
         """Rebuild (:meth:`rebuild`) only if the rows may miss a pair within ``r_list - skin``
         (their near parts one within ``r_near - skin``): the particles changed since the build, or
         one of them moved more than ``skin / 2``. ``skin`` is the slack the next reader allows: the
@@ -664,7 +664,8 @@ class NeighborList:
         ``near_reach``). With ``pair_check``, when every particle moved at most the grid's
         ``pair_reach`` and few (:data:`PAIR_CHECK_SHARE`) more than half the skin, those few look
         for a pair the rows lack (:meth:`DenseGrid.missing`) and the list is rebuilt only if one
-        does. Returns whether it rebuilt."""
+        does. ``before_rebuild``: called once a rebuild is decided, before it (it may change the
+        particle set: the deferred outflow). Returns whether it rebuilt."""
         self.checks += 1
         r_near = r_list if r_near is None else min(r_near, r_list)
         if p.version == self.version:
@@ -677,6 +678,8 @@ class NeighborList:
                 if grid.missing(p, self, r_list, r_near, skin) == 0:
                     self.pair_kept += 1
                     return False
+        if before_rebuild is not None:
+            before_rebuild()
         self.rebuild(grid, p, r_list, r_near, skip_idle)
         return True
 

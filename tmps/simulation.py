@@ -27,6 +27,22 @@ from .neighbors import GRIDS, GridSpec, NeighborList
 from .state import Kind, Particles
 
 
+def _check_sink_room(sinks, lo, hi, room: float) -> None:
+    """Refuse a sink face inside the domain box closer than ``room`` to the box's face beyond it: the
+    outflow waits up to ``numerics.outflow_wait`` steps, a particle moves up to d a step (Courant
+    <= 1), and one that leaves the box stops the run."""
+    axes = "xyz"
+    for k, (s_lo, s_hi) in enumerate(sinks):
+        s_lo, s_hi = np.asarray(s_lo, float), np.asarray(s_hi, float)
+        for a in range(3):
+            for face, depth in ((s_lo[a], min(s_hi[a], hi[a]) - s_lo[a]), (s_hi[a], s_hi[a] - max(s_lo[a], lo[a]))):
+                if lo[a] < face < hi[a] and depth < room * (1 - 1e-9):
+                    raise ConfigError(f"scene: sink {k}'s face {axes[a]} = {face:g} m lies {depth:g} m from the "
+                                      f"domain box's edge beyond it; the outflow waits numerics.outflow_wait steps, "
+                                      f"so it needs {room:g} m (outflow_wait x d): move the face or the box, or "
+                                      "lower numerics.outflow_wait (0 .. 10; 0 deletes every step)")
+
+
 @dataclass
 class BodySpec:
     """One gravel to create: its class, its particles' offsets (metres, body frame, centred on the
@@ -119,6 +135,7 @@ class Simulation:
                 raise ConfigError(f"scene: gravel {b} (class {spec.cls}, centre {np.round(spec.centre, 4).tolist()}) "
                                   f"has a particle at {np.round(pos[int(np.argmax(out))], 4).tolist()} outside the "
                                   f"domain box {self.lo.tolist()} .. {self.hi.tolist()}")
+        _check_sink_room(layout.sinks, self.lo, self.hi, cfg.numerics.outflow_wait * d.d)
         n_solid = sum(len(spec.offsets) for spec in layout.bodies)
         n = len(layout.x) + n_solid + layout.spare_particles
         self.particles = Particles(n)
@@ -144,6 +161,7 @@ class Simulation:
                                      "gravel_in", "gravel_out")}
         self.inflow = Inflow(layout.inflow, d.d) if layout.inflow is not None else None
         self.sinks = [tuple(np.asarray(v, float) for v in box) for box in layout.sinks]
+        self.drained = 0  # the step of the last outflow deletion (`drain`)
         self.gauges = tuple(float(g) for g in layout.gauges)
         self.crossed = [0 for _ in self.gauges]  # net water particles across each gauge so far
         self.feeder = layout.feeder
@@ -191,7 +209,24 @@ class Simulation:
             return True
         slack = d.skin if near_reach is None else max(d.r_near - near_reach, 0.0)
         return self.neighbors.refresh(self.grid, self.particles, d.r_list, d.r_near, slack,
-                                      num.skip_idle_walls, num.pair_check)
+                                      num.skip_idle_walls, num.pair_check,
+                                      self.drain if self.sinks and num.outflow_wait > 0 else None)
+
+    def drain(self) -> dict:
+        """The outflow (:meth:`remove_in` of the sinks), applied where it costs no list build of
+        its own. A deletion renumbers the particles and so forces a build; the particles' moves
+        bring one every step or two anyway, so the outflow waits for it: it runs just before a
+        build (`refresh_neighbors`) or, at a step's end, when the particle set changed anyway or
+        ``numerics.outflow_wait`` steps have passed since the last (:meth:`drain_due`). At
+        Courant C <= 1 a particle moves at most C d a step, so a sink needs ``outflow_wait``
+        spacings of room inside the domain box."""
+        self.drained = self.step
+        return self.remove_in(self.sinks)
+
+    def drain_due(self) -> bool:
+        """Whether the outflow is due at a step's end (see :meth:`drain`)."""
+        changed = self.neighbors.version != self.particles.version  # the inflow or the feeder: a build is due
+        return bool(self.sinks) and (changed or self.step - self.drained >= self.cfg.numerics.outflow_wait)
 
     # ------------------------------------------------------------------ gravel
     @property
@@ -322,6 +357,7 @@ class Simulation:
             self.saltation.load(state["saltation"])
         self.books = dict(meta.get("books", self.books))
         self.crossed = list(meta.get("crossed", self.crossed))
+        self.drained = int(meta.get("drained", meta["step"]))
         if self.inflow is not None:
             self.inflow.load(meta["inflow"])
         if self.feeder is not None:
@@ -348,7 +384,7 @@ class Simulation:
 
     def run_state(self) -> dict:
         """The host state a checkpoint needs besides the arrays: books, inflow phase, feeder."""
-        out = {"books": dict(self.books), "crossed": list(self.crossed)}
+        out = {"books": dict(self.books), "crossed": list(self.crossed), "drained": self.drained}
         if self.inflow is not None:
             out["inflow"] = self.inflow.state()
         if self.feeder is not None:

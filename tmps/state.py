@@ -138,14 +138,17 @@ class Particles:
 
     def compact(self) -> int:
         """Drop the particles whose ``keep`` flag is 0, keeping the order of the rest; returns the
-        number removed. Stable ids travel with the particles."""
+        number removed. Stable ids travel with the particles, and so do the number density and
+        the surface flag (a deferred outflow is applied just before a rebuild inside the step,
+        after the explicit stage has set them: `Simulation.drain`)."""
         n = self.n
         if n == 0:
             return 0
         exclusive_scan(self.keep, n, self.slot, self.slot_sums)
         kept = int(self.slot[n])
         if kept < n:
-            _compact(n, self.keep, self.slot, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
+            _compact(n, self.keep, self.slot, self.dyn, self.info, self.dyn_sorted, self.info_sorted, self.nd,
+                     self.surface, self.nd_sorted, self.surface_sorted)
             self.n = kept
             self.touch()
         return n - kept
@@ -181,14 +184,19 @@ def _rows(x, kind, ids, v=None, normal=None, body=None, offset=None, pressure=No
 
 @ti.kernel
 def _compact(n: ti.i32, keep: ti.template(), slot: ti.template(), dyn: ti.template(), info: ti.template(),
-             dyn_sorted: ti.template(), info_sorted: ti.template()):
+             dyn_sorted: ti.template(), info_sorted: ti.template(), nd: ti.template(), surface: ti.template(),
+             nd_sorted: ti.template(), surface_sorted: ti.template()):
     for i in range(n):
         if keep[i] == 1:
             dyn_sorted[slot[i]] = dyn[i]
             info_sorted[slot[i]] = info[i]
+            nd_sorted[slot[i]] = nd[i]
+            surface_sorted[slot[i]] = surface[i]
     for i in range(slot[n]):
         dyn[i] = dyn_sorted[i]
         info[i] = info_sorted[i]
+        nd[i] = nd_sorted[i]
+        surface[i] = surface_sorted[i]
 
 
 @ti.kernel

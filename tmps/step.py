@@ -108,10 +108,10 @@ def advance(sim, timers: dict | None = None) -> dict:
         sim.crossed[k] += int(flow.crossings(p.n, p.dyn, p.info, x_s, dt))  # water across the gauges
     if sim.inflow is not None:
         sim.books["water_in"] += sim.inflow.advance(sim, dt)         # soluble moving wall: advance, dissolve
-    if sim.sinks:
-        sim.remove_in(sim.sinks)                                     # outflow: delete, compact
     if sim.feeder is not None:
         sim.feed()                                                   # feeder: the gravel due now
+    if sim.drain_due():
+        sim.drain()                                                  # outflow, when a build is due or it waited
     mark("boundaries")
     vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
     info = {"step": sim.step, "t": sim.t, "dt": dt, "cg_iterations": it, "cg_residual": res,
