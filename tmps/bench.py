@@ -1051,22 +1051,32 @@ def bench_interleave(args) -> None:
     sc = scene.load("dam_break")
     t_end = 0.05 if args.quick else sc.config("peer").run.t_end
     res = interleave(sc, "peer", rows, t_end, _progress_lines(t_end))
-    base = next((r for r in res if "failed" not in r), None)
     lines = [f"The peer tank (`dam_break --preset peer`) to t = {t_end:g} s, f64, one simulation per row stepped in "
              "turn in one process (the one furthest behind in simulated time next), so the host's noise falls on "
              "every row alike. Wall time: the steps alone after each row's first, which compiles or loads its kernels "
              "(no output).", "",
-             "| setting | steps | stepping wall s | ms a step | sim s per wall h | mean CG it | builds a step | "
-             "front RMS err vs M&M | speed against the first row |", "|---|---|---|---|---|---|---|---|---|"]
+             *_interleave_table(res, ["front RMS err vs M&M"],
+                                lambda s: [f"{100 * s['front_rms_error_martin_moyce']:.1f} %"])]
+    append(args.file, "Settings stepped in turn", lines, args.arch)
+
+
+def _interleave_table(res, heads: list, cells) -> list:
+    """The table of :func:`interleave`'s rows: the speed columns, then the scene's own (``heads``,
+    ``cells(summary)``), then the speed against the first row that ran through."""
+    base = next((r for r in res if "failed" not in r), None)
+    cols = ["setting", "steps", "stepping wall s", "ms a step", "sim s per wall h", "mean CG it", "builds a step",
+            *heads, "speed against the first row"]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in res:
         if "failed" in r:
-            lines.append(f"| {r['label']} | failed at t = {r['t']:.3f} s: {r['failed'].replace('|', '/')} ||||||||")
+            lines.append(f"| {r['label']} | failed at t = {r['t']:.3f} s: {r['failed'].replace('|', '/')} "
+                         + "|" * (len(cols) - 1))
             continue
-        err = r["summary"]["front_rms_error_martin_moyce"]
-        lines.append(f"| {r['label']} | {r['steps']} | {r['wall']:.1f} | {1e3 * r['wall'] / max(r['steps'] - 1, 1):.0f} | "
-                     f"{r['t_timed'] / r['wall'] * 3600:.3g} | {r['cg']:.1f} | {r['builds']:.2f} | {100 * err:.1f} % | "
-                     f"{(r['t_timed'] / r['wall']) / (base['t_timed'] / base['wall']):.2f}x |")
-    append(args.file, "Settings stepped in turn", lines, args.arch)
+        row = [r["label"], str(r["steps"]), f"{r['wall']:.1f}", f"{1e3 * r['wall'] / max(r['steps'] - 1, 1):.0f}",
+               f"{r['t_timed'] / r['wall'] * 3600:.3g}", f"{r['cg']:.1f}", f"{r['builds']:.2f}", *cells(r["summary"]),
+               f"{(r['t_timed'] / r['wall']) / (base['t_timed'] / base['wall']):.2f}x"]
+        lines.append("| " + " | ".join(row) + " |")
+    return lines
 
 
 def _progress_lines(t_end: float):
@@ -1088,21 +1098,12 @@ def _interleave_channel(args, rows) -> None:
     sc = scene.load("channel")
     t_end = 0.05 if args.quick else INTERLEAVE_CHANNEL_T
     res = interleave(sc, "ci", rows, t_end, _progress_lines(t_end))
-    base = next((r for r in res if "failed" not in r), None)
     lines = [f"The channel's `ci` preset (gravel fed, erodible bed) to t = {t_end:g} s, f64, one simulation per row "
              "stepped in turn in one process (the one furthest behind in simulated time next). Wall time: the steps "
              "alone after each row's first (no output). Q and depth: the scene's summary, after its 0.2 s spin-up.", "",
-             "| setting | steps | stepping wall s | ms a step | mean CG it | builds a step | Q error | depth vs Manning "
-             "| speed against the first row |", "|---|---|---|---|---|---|---|---|---|"]
-    for r in res:
-        if "failed" in r:
-            lines.append(f"| {r['label']} | failed at t = {r['t']:.3f} s: {r['failed'].replace('|', '/')} ||||||||")
-            continue
-        s = r["summary"]
-        depth = s["depth_measured"] / s["depth_normal_manning"] - 1
-        lines.append(f"| {r['label']} | {r['steps']} | {r['wall']:.1f} | {1e3 * r['wall'] / max(r['steps'] - 1, 1):.0f} "
-                     f"| {r['cg']:.1f} | {r['builds']:.2f} | {100 * s['discharge_error']:+.2f} % | {100 * depth:+.2f} % | "
-                     f"{(r['t_timed'] / r['wall']) / (base['t_timed'] / base['wall']):.2f}x |")
+             *_interleave_table(res, ["Q error", "depth vs Manning"],
+                                lambda s: [f"{100 * s['discharge_error']:+.2f} %",
+                                           f"{100 * (s['depth_measured'] / s['depth_normal_manning'] - 1):+.2f} %"])]
     append(args.file, "Settings stepped in turn: the channel", lines, args.arch)
 
 
