@@ -42,9 +42,11 @@ per class with its Shields number tau*.
 
 Run time on 2 CPU cores: ``ci`` (0.3 m wide, 1.5 m long, d = 2 cm, 23,616
 particles, 1 s) 139-244 s measured (a quick host and a slow one); ``fine`` (full width, 3 m, 94,815 particles,
-2 s) 3331 s measured before the speed work; ``paper``
+2 s) 3331 s measured before the speed work, 1072 s for 1.6 s on 2026-12-18 (at
+the default abrasion.alpha its bed wears a pit 0.2 m deep by 1 s, which can
+leak: README, "Channel"); ``paper``
 (10.3 m, about 320,000 particles at the start: the paper says about 400,000;
-10 s) 1.7 s a step, 4.7 h projected (``tmps bench channel``): meant for a GPU.
+10 s) 1.5-1.7 s a step, 4.2-4.7 h projected (``tmps bench channel``): meant for a GPU.
 """
 
 import math

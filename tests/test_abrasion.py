@@ -189,7 +189,7 @@ def test_bed_survives_checkpoint_and_restore(tmp_path):
 
 def test_wearing_through_the_box_stops_the_run():
     from tmps.errors import StabilityError
-    from tmps.step import _bed_guard
+    from tmps.step import _bed_guard, _pit_hint
 
     lay = _bed_layout()  # the box ends 0.085 m = 8.5 d below the bed's dummies
     with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
@@ -201,8 +201,12 @@ def test_wearing_through_the_box_stops_the_run():
         # 4 kg m/s -> 2.0 x 4 x d = 8 d: still inside; a second impact passes the box
         sim.bodies.log.impulse[0] = 4.0
         sim.bodies.used = 1
+        assert _pit_hint(sim) == ""  # an unworn bed is no way out of the domain
         sim.bed.apply(sim.particles, sim.bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
         _bed_guard(sim)
+        # a pit 8 d deep: particles that leave the domain now are told of it (the channel's fine
+        # preset stopped so at t = 1.47 s once, a column worn 10 d by t = 1.0 s, 2026-12-18)
+        assert "worn 8 d" in _pit_hint(sim) and "abrasion.alpha = 2" in _pit_hint(sim)
         sim.bed.apply(sim.particles, sim.bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
         with pytest.raises(StabilityError, match=r"bed wore through the domain box.*abrasion.alpha"):
             _bed_guard(sim)

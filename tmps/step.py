@@ -147,13 +147,33 @@ def _bed_guard(sim) -> None:
         "room below the bed (Layout.lo) or lower abrasion.alpha")
 
 
+#: a bed column worn this many spacings is named when particles leave the domain: a pit deeper than
+#: the wall and dummy layers under its neighbours (two) has open sides below them
+PIT_HINT_DEPTH = 2.0
+
+
+def _pit_hint(sim) -> str:
+    """The likely way out of the domain when the bed is worn deep: eq. 13 at the paper's
+    abrasion.alpha wears centimetres an impact (README, "Channel"), and water or gravel in a pit
+    deeper than its neighbours' columns leaks out below them."""
+    if sim.bed is None:
+        return ""
+    d, deep = sim.derived.d, sim.bed.deepest()
+    if deep < PIT_HINT_DEPTH * d:
+        return ""
+    return (f"; the bed's deepest column is worn {deep / d:.3g} d ({1e3 * deep:.0f} mm, abrasion.alpha = "
+            f"{sim.cfg.abrasion.alpha:g}): a pit deeper than the layers under its neighbours has open sides "
+            "(lower abrasion.alpha)")
+
+
 def _guard(sim, info: dict, bad: int, out: int) -> None:
     where = f"step {info['step']}, t = {info['t']:.6g} s"
     num = sim.cfg.numerics
     if bad:
         raise StabilityError(f"non-finite state at {where}: {bad} particles, first {_worst(sim, 'nan')}")
     if out:
-        raise StabilityError(f"{out} particles left the domain at {where}, first {_worst(sim, 'out')}")
+        raise StabilityError(f"{out} particles left the domain at {where}, first {_worst(sim, 'out')}"
+                             f"{_pit_hint(sim)}")
     if not sim.solver.converged:  # the iteration cap, or a breakdown (q.Aq <= 0) before it
         raise StabilityError(f"pressure CG did not converge at {where}: residual {info['cg_residual']:.3g} "
                              f"> numerics.cg_tol {num.cg_tol:g} (numerics.cg_compression {num.cg_compression:g}) "
