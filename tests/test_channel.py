@@ -114,8 +114,9 @@ def test_feeder_places_gravel_on_schedule(ci_run):
 def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
     """The channel's whole state survives a checkpoint: the soluble moving wall, the outflow sink,
     the feeder's schedule, the gravel in flight, the bed and the hop records (the outflow's wait:
-    the lone-particle test below). Resumed from the fixture's checkpoint at t = 0.16 s, the run reaches the fixture's final state
-    bit for bit (on the CPU every sum adds in a fixed order, README "Reproducibility")."""
+    the lone-particle test below). Resumed from the fixture's checkpoint at t = 0.16 s, the run
+    reaches the fixture's final state bit for bit (on the CPU every sum adds in a fixed order,
+    README "Reproducibility")."""
     out, info, cfg = ci_run
     done = sorted(ckpt.folder(out).glob("ckpt_*.npz"))
     mid = [f for f in done if 0.145 < ckpt.load(f)["meta"]["t"] < 0.19]
@@ -207,7 +208,6 @@ def test_the_outflow_waits_for_a_list_build_but_never_past_outflow_wait_steps():
     cfg = sc.config("ci", [{"output": {"vtu": False}}])
     wait = cfg.numerics.outflow_wait
     seen = {}  # id -> the step it was first seen in a sink
-    waited = 0
     with Simulation(cfg, sc.build(cfg)) as sim:
         lo = np.array([s[0] for s in sim.sinks])
         hi = np.array([s[1] for s in sim.sinks])
@@ -220,9 +220,9 @@ def test_the_outflow_waits_for_a_list_build_but_never_past_outflow_wait_steps():
             for i in ids[inside]:
                 first = seen.setdefault(int(i), sim.step)
                 assert sim.step - first < wait - 1, (int(i), first, sim.step)
-                waited = max(waited, sim.step - first + 1)
-    # the test saw the outflow wait at all (at ci's 1 to 3 m/s water leaves every step or two)
-    assert waited >= 1 and len(seen) > 0
+    # the test saw the outflow wait at all (on ci water reaches a sink at most steps: the outflow
+    # deleted at 235 of its first 400, by hand)
+    assert len(seen) > 0
 
 
 def test_a_sink_too_close_to_the_domain_box_is_refused():

@@ -215,18 +215,17 @@ class Simulation:
     def drain(self) -> dict:
         """The outflow (:meth:`remove_in` of the sinks), applied where it costs no list build of
         its own. A deletion renumbers the particles and so forces a build; the particles' moves
-        bring one every step or two anyway, so the outflow waits for it: it runs just before a
-        build (`refresh_neighbors`) or, at a step's end, when the particle set changed anyway or
-        ``numerics.outflow_wait`` steps have passed since the last (:meth:`drain_due`). At
-        Courant C <= 1 a particle moves at most C d a step, so a sink needs ``outflow_wait``
-        spacings of room inside the domain box."""
+        bring one every step or two anyway (and so do the inflow's and the feeder's changes), so
+        the outflow waits for it: it runs just before any build (`refresh_neighbors`) or, at a
+        step's end, once ``numerics.outflow_wait`` steps have passed since the last
+        (:meth:`drain_due`). At Courant C <= 1 a particle moves at most C d a step, so a sink needs
+        ``outflow_wait`` spacings of room inside the domain box."""
         self.drained = self.step
         return self.remove_in(self.sinks)
 
     def drain_due(self) -> bool:
-        """Whether the outflow is due at a step's end (see :meth:`drain`)."""
-        changed = self.neighbors.version != self.particles.version  # the inflow or the feeder: a build is due
-        return bool(self.sinks) and (changed or self.step - self.drained >= self.cfg.numerics.outflow_wait)
+        """Whether the outflow has waited its ``numerics.outflow_wait`` steps (see :meth:`drain`)."""
+        return bool(self.sinks) and self.step - self.drained >= self.cfg.numerics.outflow_wait
 
     # ------------------------------------------------------------------ gravel
     @property

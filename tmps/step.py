@@ -111,7 +111,7 @@ def advance(sim, timers: dict | None = None) -> dict:
     if sim.feeder is not None:
         sim.feed()                                                   # feeder: the gravel due now
     if sim.drain_due():
-        sim.drain()                                                  # outflow, when a build is due or it waited
+        sim.drain()                                                  # outflow, if no build took it in time
     mark("boundaries")
     vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
     info = {"step": sim.step, "t": sim.t, "dt": dt, "cg_iterations": it, "cg_residual": res,
