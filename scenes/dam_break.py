@@ -9,7 +9,8 @@ walls on both sides), so the flow is quasi-2D.
 Series: t, front position z (m), T = t sqrt(2g/a), Z = z/a, kinetic energy,
 fluid particles behind a wall face (outside the tank below its walls' top, or
 under its floor). Summary: RMS relative error of Z(T)
-against Table 2 over the table's range.
+against Table 2 over the table's range, and that error split into the
+front's lead in T and the surge's speed ratio (``front_lead``).
 
 Run time on 2 CPU cores: ``ci`` (a/d = 12, ~2k particles) under a minute;
 ``fine`` (a/d = 24) a few minutes; ``wall`` (a/d = 16, to T = 8, the surge
@@ -130,14 +131,46 @@ def front_error(T_sim, Z_sim, T_ref, Z_ref) -> float:
     return float(np.sqrt(np.mean(((Zi - Z_ref[m]) / Z_ref[m]) ** 2)))
 
 
+#: the surge's lead and speed are read from the reference points at T >= 0.8: before it Martin &
+#: Moyce's front has barely left the column (Z = 1.11 at T = 0.41, 1.22 at 0.84), and a run's error
+#: there is the start-up, not the surge
+SURGE_FROM_T = 0.8
+
+
+def front_lead(T_sim, Z_sim, T_ref, Z_ref, t_from: float = SURGE_FROM_T) -> tuple[float, float]:
+    """The front error split in two, over the reference points from ``t_from`` on:
+
+    - the lead: the median over the points of T_ref - T_sim(Z_ref), T_sim(Z) the first time the
+      simulated front (its running maximum) reaches Z;
+    - the surge's speed ratio: the least-squares slope dZ/dT of the simulated front at the reference
+      times over the slope of the reference's own Z(T) there.
+
+    A front whose error is all lead reads ratio 1; one that leaves on time but runs fast reads lead
+    ~0 at the first point and a ratio above 1. NaN for either where fewer than two points qualify."""
+    T_sim, Z_sim = np.asarray(T_sim, float), np.asarray(Z_sim, float)
+    env = np.maximum.accumulate(Z_sim)
+    up = np.r_[True, np.diff(env) > 0]  # strictly increasing knots for the inverse T(Z)
+    m = (T_ref >= t_from) & (T_ref <= T_sim.max() + 1e-12)
+    reach = m & (Z_ref <= env[-1])
+    lead = float(np.median(T_ref[reach] - np.interp(Z_ref[reach], env[up], T_sim[up]))) \
+        if reach.sum() >= 2 else float("nan")
+    ratio = float("nan")
+    if m.sum() >= 2:
+        slope_sim = np.polyfit(T_ref[m], np.interp(T_ref[m], T_sim, Z_sim), 1)[0]
+        ratio = float(slope_sim / np.polyfit(T_ref[m], Z_ref[m], 1)[0])
+    return lead, ratio
+
+
 def summarize(series, cfg, layout) -> dict:
     T, Z = series["T"], series["Z"]
     Tm, Zm = martin_moyce_front()
     Tk, Zk = koshizuka_oka_front()
     err_mm = front_error(T, Z, Tm, Zm)
     err_ko = front_error(T, Z, Tk, Zk)
+    lead, ratio = front_lead(T, Z, Tm, Zm)
     covered = int(np.sum(Tm <= T.max() + 1e-12))
     return {"front_rms_error_martin_moyce": err_mm, "front_rms_error_koshizuka_oka": err_ko,
+            "front_lead_T": lead, "front_speed_ratio": ratio,
             "reference_points_covered": covered, "reference_points": len(Tm),
             "max_outside": int(series["outside"].max()), "T_end": float(T.max()),
             "headline": f"front RMS error {100 * err_mm:.1f}% vs Martin & Moyce ({covered}/{len(Tm)} points)"}
@@ -162,6 +195,11 @@ def report(run_dir, series, meta) -> list[str]:
     ax.legend(loc="upper left")
     fig.tight_layout()
     save_figure(fig, run_dir / "front.png")
-    err = meta.get("summary", {}).get("front_rms_error_martin_moyce")
+    summary = meta.get("summary", {})
+    err = summary.get("front_rms_error_martin_moyce")
     line = f"RMS relative front error vs Martin & Moyce: {100 * err:.1f} %" if err is not None else ""
+    lead, ratio = summary.get("front_lead_T"), summary.get("front_speed_ratio")
+    if err is not None and lead is not None and np.isfinite(lead) and np.isfinite(ratio):
+        line += (f"; from T = {SURGE_FROM_T} on, the front runs {lead:+.2f} in T ahead of the measured one "
+                 f"(median) and its speed is {ratio:.3f} of the measured surge's")
     return ["## Surge front", "", "![front position](front.png)", "", line, ""]

@@ -76,3 +76,27 @@ def test_report_from_the_output_files(ci_run):
     img = iio.imread(out / "front.png")
     # a plot was drawn: well over 1 % of its pixels are not white
     assert img.shape[0] > 200 and np.mean(img[..., :3].min(axis=-1) < 200) > 0.01
+
+
+def test_front_lead_and_speed_split_the_error():
+    from tmps.data import martin_moyce_front
+
+    db = scene.load("dam_break").module
+    Tm, Zm = martin_moyce_front()
+    # the table against itself: no lead, the same speed (exactly: the same numbers both ways)
+    assert db.front_lead(Tm, Zm, Tm, Zm) == (0.0, 1.0)
+    # the measured front moved 0.2 earlier in T, sampled finely: a lead of 0.2 at every point
+    # from T = 0.8 on; the inverse of a piecewise-linear curve sampled every 1e-4 in T is exact at
+    # the table's knots to 1e-4 (the sampling), hence the bound
+    T = np.arange(0.0, 3.4, 1e-4)
+    Z = np.interp(T + 0.2, Tm, Zm)
+    lead, _ = db.front_lead(T, Z, Tm, Zm)
+    assert abs(lead - 0.2) < 1e-4
+    # a straight front 1.1 times as fast as a straight reference: the slopes' ratio, to round-off
+    Tr = np.linspace(0.5, 3.0, 11)
+    Zr = 1.0 + 1.2 * (Tr - 0.4)
+    _, ratio = db.front_lead(T, 1.0 + 1.32 * (T - 0.3), Tr, Zr)
+    assert abs(ratio - 1.1) < 1e-9
+    # a front that never gets going has no lead to read (fewer than two points reached)
+    lead, _ = db.front_lead(T, np.ones_like(T), Tm, Zm)
+    assert np.isnan(lead)
