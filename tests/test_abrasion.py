@@ -26,12 +26,12 @@ def _bed_layout():
                   erodible=np.arange(len(x)) < M * M, spare_bodies=4)
 
 
-def _hit(impulses, cls=8):
+def _hit(impulses, cls=8, **numerics):
     """One step of impacts: gravel k hits surface particle ``centre`` with impulse impulses[k]."""
     lay = _bed_layout()
     x = lay.x.copy()
     centre = (M * M) // 2
-    with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
+    with Simulation(make_cfg(numerics={"spacing": D, **numerics}), lay) as sim:
         parts, bodies, bed = sim.particles, sim.bodies, sim.bed
         ids = parts.to_numpy(("id",))["id"]
         for k, J in enumerate(impulses):
@@ -64,6 +64,34 @@ def test_single_impact_footprint_follows_eq_14():
     # the worn volume is the sum of the slots' wear times their area d^2
     vol = D * D * out["wear"].sum()
     assert vol == pytest.approx(D * D * expect.sum(), rel=1e-12)
+
+
+def test_footprint_reaches_past_a_short_neighbour_list():
+    # the 2.1 d Laplacian with the default 0.2 d skin: a neighbour list of 2.3 d, short of the
+    # footprint's 3.1 d; the partners come from the slots' positions, so eq. 14 holds to its cut-off
+    J = 0.05
+    out = _hit([J], re_laplacian=2.1)
+    r = np.linalg.norm(out["x0"] - out["x0"][out["centre"]], axis=1) / D
+    expect = np.where(r <= 3.1, 2.0 * J * D * np.exp(-0.5 * r * r), 0.0)
+    assert np.allclose(out["wear"], expect, rtol=1e-12, atol=1e-18)
+    assert np.sum((r > 2.3) & (out["wear"] > 0)) == np.sum((r > 2.3) & (r <= 3.1))  # the slots past 2.3 d
+
+
+def test_slot_partners_match_brute_force():
+    # a jittered, curved 24 x 24 sheet at spacing 1 and a few strays; radius 3.1 (the footprint's)
+    rng = np.random.default_rng(7)
+    u, v = np.meshgrid(np.arange(24.0), np.arange(24.0), indexing="ij")
+    sheet = np.stack([u.ravel(), v.ravel(), 0.02 * (v.ravel() - 12) ** 2], 1) + rng.normal(0, 0.05, (576, 3))
+    x = np.concatenate([sheet, rng.uniform(-5, 30, (20, 3))])
+    count, table = abrasion.slot_partners(x, 3.1)
+    dist = np.linalg.norm(x[:, None] - x[None], axis=2)
+    for s in range(len(x)):  # brute force, slot by slot (596 slots)
+        want = [s] + [t for t in np.nonzero(dist[s] <= 3.1)[0] if t != s]
+        assert table[s, :count[s]].tolist() == want
+        assert np.all(table[s, count[s]:] == -1)
+    # a pair exactly at the radius counts (<=), as eq. 14's cut-off does
+    c, t = abrasion.slot_partners(np.array([[0.0, 0, 0], [3.0, 0, 0], [6.5, 0, 0]]), 3.0)
+    assert c.tolist() == [2, 2, 1] and t[0, :2].tolist() == [0, 1]
 
 
 def test_double_impulse_doubles_the_wear_and_classes_sum_to_total():

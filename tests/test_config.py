@@ -82,22 +82,12 @@ def test_every_preset_of_every_scene_validates():
             sc.config(preset)
 
 
-def test_bad_bed_mesh_format_and_abrasion_radius_are_refused():
+def test_bad_bed_mesh_format_is_refused():
     from tmps.errors import ConfigError
 
     sc = scene.load("gravel_drop")
     with pytest.raises(ConfigError, match=r"output.bed_meshes.*'stp'.*allowed: ply, stl, obj, vtu"):
         sc.config("ci", [{"output": {"bed_meshes": "ply,stp"}}])
-    # the wear footprint is searched in the neighbour list: a scene with a bed cannot reach further
-    # than max(re) + skin (a scene without one may use the short Laplacian radius)
-    from tmps.config import check_bed_reach
-    from tmps.simulation import Simulation
-
-    cfg = sc.config("ci", [{"abrasion": {"radius": 3.2}, "numerics": {"re_laplacian": 2.1}}])
-    with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds the neighbour-list radius 2.3 d"):
-        check_bed_reach(cfg)
-    with pytest.raises(ConfigError, match=r"abrasion.radius = 3.2 d exceeds"):
-        Simulation(cfg, sc.build(cfg))
 
 
 def test_bench_row_filter_refuses_text_that_matches_no_row(capsys):

@@ -34,7 +34,10 @@ push along the worn surface.
 A column is the slot's surface wall particle and every wall or dummy
 particle below it along n0 (deeper than d/2, within d/2 sideways), found
 through the neighbour list (so it reaches max(re) + skin deep: the default
-wall of one wall and two dummy layers is 2 d deep).
+wall of one wall and two dummy layers is 2 d deep). A slot's partners, the
+slots within the footprint (:func:`slot_partners`), are found once from the
+slots' positions alone, so the footprint's 3.1 d does not set the
+neighbour list's radius.
 
 The wear of every slot is also booked per gravel class (index
 :data:`CLASS_INDEX`, other shapes under ``other``), with the impulse and
@@ -118,19 +121,27 @@ class Bed:
             self.surface_id.from_numpy(ids.astype(np.int32))
 
     def attach(self, particles, neighbors, radius: float, d: float) -> None:
-        """Gather the slots' positions and normals, claim the columns and list each slot's partners
-        within ``radius`` (the wear footprint), from the particles and a fresh neighbour list."""
+        """Gather the slots' positions and normals and claim the columns, from the particles and a
+        fresh neighbour list; then list each slot's partners within ``radius`` (the wear footprint
+        and the frame's fit) from the slots' positions (:func:`slot_partners`)."""
         fb = ti.FieldsBuilder()
         claim = ti.field(ti.i64)
         fb.dense(ti.i, max(1, self.id_range)).place(claim)
         tree = fb.finalize()
-        most = gather(particles.n, self.slots, self.id_range, particles.dyn, particles.info, neighbors.start,
-                      neighbors.end, neighbors.j, self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal,
-                      self.partners, self.npartners, self.members, claim, radius, d)
+        gather(particles.n, self.slots, self.id_range, particles.dyn, particles.info, neighbors.start,
+               neighbors.end, neighbors.j, self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal,
+               self.members, claim, d)
         tree.destroy()
-        if most > MAX_PARTNERS:
-            raise ValueError(f"bed: a slot has {most} surface particles within {radius / d:.2f} d, more than "
-                             f"{MAX_PARTNERS}: is the erodible surface more than one layer thick?")
+        if not self.slots:
+            return
+        count, table = slot_partners(hostio.read(self._slot_io, self.slots)["x0"], radius)
+        if count.max() > MAX_PARTNERS:
+            raise ValueError(f"bed: a slot has {count.max()} surface particles within {radius / d:.2f} d, more "
+                             f"than {MAX_PARTNERS}: is the erodible surface more than one layer thick?")
+        full = np.full((self.slots, MAX_PARTNERS), -1, np.int32)
+        full[:, :table.shape[1]] = table
+        self.partners.from_numpy(full)
+        self.npartners.from_numpy(count.astype(np.int32))
 
     def set_room(self, lo, hi, d: float) -> None:
         """How far each column may wear before its deepest member leaves the box [lo, hi]: the distance
@@ -232,6 +243,42 @@ def lattice_uv(x: np.ndarray, normal: np.ndarray, d: float) -> np.ndarray:
     return uv - uv.min(axis=0)
 
 
+def slot_partners(x: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each slot's partners: the slots within ``radius`` of it (|x_t - x_s| <= radius), itself
+    first, then in index order. Binned in cells of ``radius`` and searched in the 27 cells around
+    each slot's own (numpy over the slots; the loop is over the 27 cell offsets). Returns
+    ``(count, table)``: ``table[s, :count[s]]`` the partners of slot s, -1 beyond."""
+    x = np.asarray(x, float).reshape(-1, 3)
+    n = len(x)
+    if n == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 1), np.int64)
+    cell = np.floor((x - x.min(axis=0)) / radius).astype(np.int64)
+    dims = cell.max(axis=0) + 1
+    key = lambda c: (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
+    order = np.argsort(key(cell), kind="stable")
+    sorted_keys = key(cell)[order]
+    found_i, found_j = [], []
+    for off in np.ndindex(3, 3, 3):
+        c = cell + np.asarray(off) - 1
+        inside = np.all((c >= 0) & (c < dims), axis=1)
+        k = key(c)
+        lo = np.searchsorted(sorted_keys, k, "left")
+        cnt = np.where(inside, np.searchsorted(sorted_keys, k, "right") - lo, 0)
+        i = np.repeat(np.arange(n), cnt)
+        within = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)  # 0.. cnt-1 in each run
+        j = order[np.repeat(lo, cnt) + within]
+        near = np.einsum("ij,ij->i", x[j] - x[i], x[j] - x[i]) <= radius * radius
+        found_i.append(i[near])
+        found_j.append(j[near])
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
+    o = np.lexsort((j, j != i, i))  # by slot, itself first, then by partner index
+    i, j = i[o], j[o]
+    count = np.bincount(i, minlength=n)
+    table = np.full((n, max(1, int(count.max()))), -1, np.int64)
+    table[i, np.arange(len(i)) - np.repeat(np.cumsum(count) - count, count)] = j
+    return count, table
+
+
 @ti.func
 def _is_slot(pid, id_range, column_of, surface_id):
     """Slot of the surface particle with id ``pid``, -1 when it is not one."""
@@ -247,20 +294,17 @@ def _is_slot(pid, id_range, column_of, surface_id):
 def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info: ti.template(),
            start: ti.template(), end: ti.template(), nbr: ti.template(), column_of: ti.template(),
            surface_id: ti.template(),
-           x: ti.template(), x0: ti.template(), n0: ti.template(), normal: ti.template(), partners: ti.template(),
-           npartners: ti.template(), members: ti.template(), claim: ti.template(), radius: float,
-           d: float) -> ti.i32:
+           x: ti.template(), x0: ti.template(), n0: ti.template(), normal: ti.template(), members: ti.template(),
+           claim: ti.template(), d: float):
     """Slots from their surface particles (``column_of`` maps a surface particle's id to its slot);
-    each slot's partners within ``radius``; then every wall or dummy particle joins the column of the
-    surface particle it lies under (the most central one). Returns the most partners of a slot
-    (the rows hold MAX_PARTNERS). Every table is set from scratch here, so no host writes (each a
-    kernel of its own to compile) come before it."""
+    then every wall or dummy particle joins the column of the surface particle it lies under (the
+    most central one). Every table is set from scratch here, so no host writes (each a kernel of its
+    own to compile) come before it."""
     for pid in range(id_range):
         column_of[pid] = -1
         claim[pid] = ti.i64(NO_CLAIM)
     for s in range(slots):
         column_of[surface_id[s]] = s
-        npartners[s] = 0
         members[s] = 0
     for i in range(n):
         s = _is_slot(info[i].id, id_range, column_of, surface_id)
@@ -270,16 +314,6 @@ def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info:
             n0[s] = info[i].normal
             normal[s] = info[i].normal
             members[s] += 1
-            k = ti.atomic_add(npartners[s], 1)
-            if k < MAX_PARTNERS:
-                partners[s, k] = s
-            for q in range(start[i], end[i]):
-                j = nbr[q]
-                t = _is_slot(info[j].id, id_range, column_of, surface_id)
-                if t >= 0 and t != s and (dyn[j].x - dyn[i].x).norm() <= radius:
-                    k = ti.atomic_add(npartners[s], 1)
-                    if k < MAX_PARTNERS:
-                        partners[s, k] = t
     for i in range(n):  # each surface particle bids for the wall and dummy particles beneath it
         s = _is_slot(info[i].id, id_range, column_of, surface_id)
         if s >= 0:
@@ -300,10 +334,6 @@ def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info:
             s = ti.cast(claim[pid] & ti.i64(0xFFFFFFFF), ti.i32)
             column_of[pid] = s
             members[s] += 1
-    most = 0
-    for s in range(slots):
-        ti.atomic_max(most, npartners[s])
-    return most
 
 
 @ti.kernel

@@ -358,16 +358,3 @@ def check_consistency(cfg: Config) -> None:
     if bad:
         raise ConfigError(f"output.bed_meshes = {o.bed_meshes!r}: {bad[0]!r} is not a bed mesh format "
                           f"(allowed: {', '.join(FORMATS)}, comma-separated)")
-
-
-def check_bed_reach(cfg: Config) -> None:
-    """A scene with an erodible bed: its wear footprint and frame fit inside the neighbour list."""
-    num, ab = cfg.numerics, cfg.abrasion
-    reach = max(num.re_density, num.re_laplacian) + num.neighbor_skin
-    for name in ("radius", "frame_radius"):
-        if getattr(ab, name) > reach:
-            raise ConfigError(
-                f"abrasion.{name} = {getattr(ab, name)} d exceeds the neighbour-list radius {reach:g} d "
-                "(max(numerics.re_density, numerics.re_laplacian) + numerics.neighbor_skin), which the bed "
-                "searches its footprints in"
-            )

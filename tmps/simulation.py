@@ -16,7 +16,7 @@ import numpy as np
 from . import backend
 from . import bodies as bodies_mod
 from .abrasion import Bed, lattice_uv
-from .config import Config, check_bed_reach, derive
+from .config import Config, derive
 from .errors import ConfigError
 from .gravel import quat_matrix
 from .inflow import Inflow, InflowSpec
@@ -116,8 +116,6 @@ class Simulation:
                 f"numerics.precision = {cfg.numerics.precision!r} but Taichi runs {state['precision']}; "
                 "start a new process (tmps run sets it from the config)"
             )
-        if layout.erodible is not None and layout.erodible.any():
-            check_bed_reach(cfg)
         self.cfg = cfg
         self.derived = d = derive(cfg)
         self.layout = layout
@@ -190,7 +188,8 @@ class Simulation:
                               "surface must be one layer of a lattice")
         bed = Bed(surf, len(layout.x), uv)  # layout particle k has id k
         self.refresh_neighbors(force=True)
-        bed.attach(self.particles, self.neighbors, self.cfg.abrasion.radius * d * (1 + 1e-9), d)
+        ab = self.cfg.abrasion  # partners within the footprint and the frame's fit
+        bed.attach(self.particles, self.neighbors, max(ab.radius, ab.frame_radius) * d * (1 + 1e-9), d)
         bed.set_room(self.lo, self.hi, d)
         return bed
 
