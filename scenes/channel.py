@@ -41,12 +41,15 @@ against near the walls, wear, impulse and saltation (hop length and height)
 per class with its Shields number tau*.
 
 Run time on 2 CPU cores: ``ci`` (0.3 m wide, 1.5 m long, d = 2 cm, 23,616
-particles, 1 s) 139-244 s measured (a quick host and a slow one); ``fine`` (full width, 3 m, 94,815 particles,
-2 s) 3331 s measured before the speed work, 1072 s for 1.6 s on 2026-12-18 (at
-the default abrasion.alpha its bed wears a pit 0.2 m deep by 1 s, which can
-leak: README, "Channel"); ``paper``
+particles, 1 s) 84 s measured (139-244 s with the numerics before 2026-12-18); ``fine``
+(full width, 3 m, 94,815 particles, 2 s) 3331 s measured before the speed work, 1072 s for
+1.6 s on 2026-12-18 with the old numerics, 425 s for 1.32 s with today's (at the default
+abrasion.alpha its bed wears a pit 0.2-0.28 m deep by 1.3-1.5 s under the gravel's entry,
+which can leak or wear through the room below the bed: README, "Channel"); ``paper``
 (10.3 m, about 320,000 particles at the start: the paper says about 400,000;
-10 s) 1.5-1.7 s a step, 4.2-4.7 h projected (``tmps bench channel``): meant for a GPU.
+10 s) 0.74-0.82 s a step, 2.1-2.3 h projected (stepped in turn with the numerics before
+2026-12-18, which took 1.57-1.85 s: ``tmps bench interleave --only 'channel paper'``): meant for
+a GPU.
 """
 
 import math
@@ -114,8 +117,19 @@ def _g(slope: float, g: float = 9.81) -> list:
 # 2026-12-18: 13.9 CG iterations a step against 36.0 at the textbook alpha = 1e-8 on the diagonal,
 # 158.7 against 193.0 s, Q 0.1659 against 0.1655 m^3/s, depth 0.174 against 0.175 m, centre wear
 # 4.5 against 4.6 mm
-DEFAULTS = {"physics": {"gravity": _g(0.05)},
-            "numerics": {"spacing": 0.02, "neighbor_skin": 0.4},
+# The 2.1 d Laplacian and no viscous term (since 2026-12-18; the 3.1 d Laplacian and water's
+# nu = 1e-6 before): at d = 2 cm the viscous term moves a velocity by nu dt / d^2 = 2.5e-6 of its
+# neighbours' difference a step, and the model resolves no turbulence, so it is left out; the short
+# Laplacian makes the PPE's rows a third as long. Stepped in turn with the old numerics (`tmps bench
+# interleave --only 'channel paper'`, BENCHMARKS.md) the paper preset steps 2.1-2.3x faster; the ci
+# preset to 1 s (one run each, by hand): Q 0.1660 / 0.1659 m^3/s, depth 0.173 / 0.174 m, velocity
+# 3.02 / 3.00 m/s (the old numerics second); the fine preset delivers the same impulse to the bed
+# per class and second (classes 1/8/32/81: 22/22/20/19 against 21-22/22-23/20-25/15-18 kg m/s a
+# second over its first 1.3-1.6 s) and the same wear shares; class 8 in more, weaker contacts
+# (README, "Channel"). The resting tank reads as closely at 2.1 d (`tmps bench ppe`), and the
+# single gravel's restitution at alpha_res 0.55 (class 1, the calibration's) is 0.52 at either.
+DEFAULTS = {"physics": {"gravity": _g(0.05)}, "fluid": {"viscosity": 0.0},
+            "numerics": {"spacing": 0.02, "neighbor_skin": 0.4, "re_laplacian": 2.1},
             "output": {"interval": 0.05, "series_interval": 0.01}, "checkpoint": {"interval": 0.5}}
 
 _CI = {"length": 1.5, "width": 0.3, "discharge": 0.5 * 0.3 / 0.9, "dip": 0.02, "dip_width": 0.2,

@@ -120,3 +120,7 @@ def test_bench_row_filter_refuses_text_that_matches_no_row(capsys):
     # filter beside a peer one matches no peer row, and the error lists the rows
     assert cli.main(["bench", "interleave", "--only", "channel ci", "--only", "lean", "--file", "/dev/null"]) == 2
     assert "'channel ci' matches no peer tradeoff row" in capsys.readouterr().err
+    # the channel's two presets cannot be stepped in turn in one table
+    assert cli.main(["bench", "interleave", "--only", "=channel ci (the defaults)", "--only", "channel paper",
+                     "--file", "/dev/null"]) == 2
+    assert "run different presets" in capsys.readouterr().err

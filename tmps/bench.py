@@ -284,6 +284,10 @@ _LEAN_DFSPH_STOP = {**_LEAN, "cg_compression": 1e-4}
 #: 2026-12-18 (every figure before then), and the naive's PPE's. The default since is the rate form,
 #: alpha (p - p^n) / dt^2 at alpha = 1e-6 = 1 / (rho c^2), c = 32 m/s, about 10x the dam break's top speed
 _TEXTBOOK = {"compressibility": 1e-8, "compressibility_form": "diagonal"}
+#: the channel's numerics until 2026-12-18, when it took the 2.1 d Laplacian (rows a third as long)
+#: and left the viscous term out (at d = 2 cm, nu dt / d^2 = 2.5e-6 a step: water's viscosity moves
+#: nothing the scene resolves; scenes/channel.py, DEFAULTS)
+_CHANNEL_OLD = {"numerics": {"re_laplacian": 3.1}, "fluid": {"viscosity": 1e-6}}
 #: PPE variants swept by ``tmps bench ppe``: (label, numerics overrides)
 PPE_VARIANTS = [
     ("density source, gamma 1 (K&O), re_lap 2.1, textbook alpha 1e-8",
@@ -669,7 +673,9 @@ def bench_channel(args) -> None:
     lines += ["Per-stage wall time per step (ms, mean over " + str(steps) + " steps after 30):", "",
               *_stage_table(ms, ".1f")]
     if not args.quick:
-        lines += ["", *_paper_projection(sc)]
+        lines += ["", *_paper_projection(sc), "",
+                  *_paper_projection(sc, "the 3.1 d Laplacian and water's viscosity (the defaults until 2026-12-18)",
+                                     _CHANNEL_OLD)]
     append(args.file, "Channel: speed against error", lines, args.arch)
 
 
@@ -679,12 +685,13 @@ def _stage_table(ms: dict, fmt: str) -> list[str]:
             "| " + " | ".join(format(v, fmt) for v in ms.values()) + f" | {format(sum(ms.values()), fmt)} |"]
 
 
-def _paper_projection(sc, warm: int = 5, steps: int = 10) -> list[str]:
+def _paper_projection(sc, label: str = "", over: dict | None = None, warm: int = 5, steps: int = 10) -> list[str]:
     """The channel's ``paper`` preset (the paper's 10.3 m channel) for a few steps from its start at
-    normal flow: time per step and the wall time its 10 s would take at that rate and time step."""
+    normal flow, at its defaults or with ``over`` (named ``label``): time per step and the wall time
+    its 10 s would take at that rate and time step."""
     from .simulation import Simulation
 
-    cfg = sc.config("paper")
+    cfg = sc.config("paper", [over] if over else None)
     t0 = time.perf_counter()
     with Simulation(cfg, sc.build(cfg)) as sim:
         build = time.perf_counter() - t0
@@ -697,7 +704,8 @@ def _paper_projection(sc, warm: int = 5, steps: int = 10) -> list[str]:
     step = sum(timers.values()) / steps
     total = cfg.run.t_end / dt_mean * step
     ms = {k: 1e3 * v / steps for k, v in timers.items()}
-    return [f"Channel `paper` preset (10.3 m x 0.9 m, {n} particles), {steps} steps after {warm} from its start "
+    return [f"Channel `paper` preset{', ' + label if label else ''} (10.3 m x 0.9 m, {n} particles), {steps} steps "
+            f"after {warm} from its start "
             f"at normal flow (built in {build:.0f} s): **{step:.2f} s a step** at dt = {dt_mean:.2e} s, so its "
             f"{cfg.run.t_end:g} s would take **{total / 3600:.1f} h** on this machine (projected, not run).", "",
             *_stage_table(ms, ".0f")]
@@ -1023,13 +1031,23 @@ def interleave(sc, preset: str, rows, t_end: float, progress=None) -> list[dict]
             r["sim"].destroy()
 
 
-#: (label, overrides) of the channel's ci preset in ``tmps bench interleave``: the outflow deleted
-#: at every step's end (the rule until 2026-12-18: a deletion renumbers the particles and forces a
-#: neighbour-list build) against the default, which waits for the build the moves bring anyway
-INTERLEAVE_CHANNEL = [("channel ci, outflow deleted every step (outflow_wait 0)", {"numerics": {"outflow_wait": 0}}),
-                      ("channel ci, outflow at the next list build (outflow_wait 3, the default)", {})]
-#: simulated time of the channel rows (after the spin-up, with gravel on its way)
-INTERLEAVE_CHANNEL_T = 0.5
+#: (label, overrides) of the channel in ``tmps bench interleave``, its ``ci`` preset ("channel ci")
+#: or its ``paper`` preset ("channel paper"): the outflow deleted at every step's end (the rule until
+#: 2026-12-18: a deletion renumbers the particles and forces a neighbour-list build) against the
+#: default, which waits for the build the moves bring anyway; and the scene's numerics before and
+#: after it took the 2.1 d Laplacian and left the viscous term out (README, "Channel")
+INTERLEAVE_CHANNEL = [("channel ci (the defaults)", {}),
+                      ("channel ci, outflow deleted every step (outflow_wait 0)", {"numerics": {"outflow_wait": 0}}),
+                      ("channel ci, the 3.1 d Laplacian and water's viscosity (the defaults until 2026-12-18)",
+                       _CHANNEL_OLD),
+                      ("channel ci, water's viscosity (nu = 1e-6)", {"fluid": {"viscosity": 1e-6}}),
+                      # the paper's 10.3 m channel from its start at normal flow (no spin-up to leave out)
+                      ("channel paper (the defaults)", {"scene": {"spin_up": 0.0}}),
+                      ("channel paper, the 3.1 d Laplacian and water's viscosity (the defaults until 2026-12-18)",
+                       {**_CHANNEL_OLD, "scene": {"spin_up": 0.0}})]
+#: simulated time of the channel rows: ``ci`` after its spin-up, with gravel on its way; ``paper``
+#: about 20 steps (each takes about a second on 2 cores)
+INTERLEAVE_CHANNEL_T = {"ci": 0.5, "paper": 0.02}
 
 
 def bench_interleave(args) -> None:
@@ -1040,7 +1058,7 @@ def bench_interleave(args) -> None:
 
     if not args.only:
         raise TmpsError("tmps bench interleave needs --only TEXT (the peer rows of `tmps bench tradeoff` or the "
-                        "'channel ci' rows to step in turn; each simulation holds its particles in memory at once)")
+                        "'channel ci' or 'channel paper' rows to step in turn; each simulation holds its particles in memory at once)")
     channel = all(o.lstrip("=").lower().startswith("channel") for o in args.only)
     rows = select(INTERLEAVE_CHANNEL if channel else TRADEOFF_PEER, args.only,
                   "channel interleave" if channel else "peer tradeoff")
@@ -1048,9 +1066,13 @@ def bench_interleave(args) -> None:
         if over.get("numerics", {}).get("precision", "f64") != "f64":
             raise TmpsError(f"tmps bench interleave: row {label!r} runs in another precision, which needs a "
                             f"process of its own (ti.init fixes it); leave it out")
+    presets = {"paper" if label.startswith("channel paper") else "ci" for label, _ in rows} if channel else set()
+    if len(presets) > 1:
+        raise TmpsError("tmps bench interleave: the 'channel ci' and 'channel paper' rows run different presets; "
+                        "choose rows of one")
     backend.init(args.arch, "f64")
     if channel:
-        return _interleave_channel(args, rows)
+        return _interleave_channel(args, rows, presets.pop())
     sc = scene.load("dam_break")
     t_end = 0.05 if args.quick else sc.config("peer").run.t_end
     res = interleave(sc, "peer", rows, t_end, _progress_lines(t_end))
@@ -1059,13 +1081,13 @@ def bench_interleave(args) -> None:
              "every row alike. Wall time: the steps alone after each row's first, which compiles or loads its kernels "
              "(no output).", "",
              *_interleave_table(res, ["front RMS err vs M&M"],
-                                lambda s: [f"{100 * s['front_rms_error_martin_moyce']:.1f} %"])]
+                                lambda r: [f"{100 * r['summary']['front_rms_error_martin_moyce']:.1f} %"])]
     append(args.file, "Settings stepped in turn", lines, args.arch)
 
 
 def _interleave_table(res, heads: list, cells) -> list:
     """The table of :func:`interleave`'s rows: the speed columns, then the scene's own (``heads``,
-    ``cells(summary)``), then the speed against the first row that ran through."""
+    ``cells(row)``), then the speed against the first row that ran through."""
     base = next((r for r in res if "failed" not in r), None)
     cols = ["setting", "steps", "stepping wall s", "ms a step", "sim s per wall h", "mean CG it", "builds a step",
             *heads, "speed against the first row"]
@@ -1076,7 +1098,7 @@ def _interleave_table(res, heads: list, cells) -> list:
                          + "|" * (len(cols) - 1))
             continue
         row = [r["label"], str(r["steps"]), f"{r['wall']:.1f}", f"{1e3 * r['wall'] / max(r['steps'] - 1, 1):.0f}",
-               f"{r['t_timed'] / r['wall'] * 3600:.3g}", f"{r['cg']:.1f}", f"{r['builds']:.2f}", *cells(r["summary"]),
+               f"{r['t_timed'] / r['wall'] * 3600:.3g}", f"{r['cg']:.1f}", f"{r['builds']:.2f}", *cells(r),
                f"{(r['t_timed'] / r['wall']) / (base['t_timed'] / base['wall']):.2f}x"]
         lines.append("| " + " | ".join(row) + " |")
     return lines
@@ -1095,18 +1117,27 @@ def _progress_lines(t_end: float):
     return progress
 
 
-def _interleave_channel(args, rows) -> None:
+def _interleave_channel(args, rows, preset: str) -> None:
     from . import scene
 
     sc = scene.load("channel")
-    t_end = 0.05 if args.quick else INTERLEAVE_CHANNEL_T
-    res = interleave(sc, "ci", rows, t_end, _progress_lines(t_end))
-    lines = [f"The channel's `ci` preset (gravel fed, erodible bed) to t = {t_end:g} s, f64, one simulation per row "
-             "stepped in turn in one process (the one furthest behind in simulated time next). Wall time: the steps "
-             "alone after each row's first (no output). Q and depth: the scene's summary, after its 0.2 s spin-up.", "",
-             *_interleave_table(res, ["Q error", "depth vs Manning"],
-                                lambda s: [f"{100 * s['discharge_error']:+.2f} %",
-                                           f"{100 * (s['depth_measured'] / s['depth_normal_manning'] - 1):+.2f} %"])]
+    t_end = min(0.05, INTERLEAVE_CHANNEL_T[preset]) if args.quick else INTERLEAVE_CHANNEL_T[preset]
+    res = interleave(sc, preset, rows, t_end, _progress_lines(t_end))
+    if preset == "ci":
+        head = ("The channel's `ci` preset (gravel fed, erodible bed) to t = {t:g} s, f64, one simulation per row "
+                "stepped in turn in one process (the one furthest behind in simulated time next). Wall time: the steps "
+                "alone after each row's first (no output). Q and depth: the scene's summary, after its 0.2 s spin-up.")
+        heads = ["Q error", "depth vs Manning"]
+        cells = lambda r: [f"{100 * r['summary']['discharge_error']:+.2f} %",
+                           f"{100 * (r['summary']['depth_measured'] / r['summary']['depth_normal_manning'] - 1):+.2f} %"]
+    else:
+        t_run = sc.config("paper").run.t_end
+        head = ("The channel's `paper` preset (the paper's 10.3 m x 0.9 m channel, gravel fed, erodible bed) from its "
+                "start at normal flow to t = {t:g} s, f64, one simulation per row stepped in turn in one process. Wall "
+                f"time: the steps alone after each row's first (no output); projected: its {t_run:g} s at that rate.")
+        heads = [f"projected {t_run:g} s (h)"]
+        cells = lambda r: [f"{r['wall'] / r['t_timed'] * t_run / 3600:.2f}"]
+    lines = [head.format(t=t_end), "", *_interleave_table(res, heads, cells)]
     append(args.file, "Settings stepped in turn: the channel", lines, args.arch)
 
 
