@@ -41,7 +41,7 @@ against near the walls, wear, impulse and saltation (hop length and height)
 per class with its Shields number tau*.
 
 Run time on 2 CPU cores: ``ci`` (0.3 m wide, 1.5 m long, d = 2 cm, 23,616
-particles, 1 s) 84 s measured (139-244 s with the numerics before 2026-12-18); ``fine``
+particles, 1 s) 73-84 s measured (139-244 s with the numerics before 2026-12-18); ``fine``
 (full width, 3 m, 94,815 particles, 2 s) 3331 s measured before the speed work, 1072 s for
 1.6 s on 2026-12-18 with the old numerics, 425 s for 1.32 s with today's (at the default
 abrasion.alpha its bed wears a pit 0.2-0.28 m deep by 1.3-1.5 s under the gravel's entry,
