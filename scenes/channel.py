@@ -111,7 +111,8 @@ def _g(slope: float, g: float = 9.81) -> list:
 # one run each: 1.32 builds a step and 122.6 s against 1.96 and 131.9 s at the 0.2 d default, the
 # same Q and depth). The outflow waits for a build (numerics.outflow_wait): stepped in turn to 0.5 s
 # (2026-12-18, by hand), 0.79 builds a step at 0.4 d, 1.88 at 0.3 d (0.76x), 0.78 at 0.6 d (0.89x:
-# longer rows). The compressibility is the global default's rate form, alpha
+# longer rows); with the 2.1 d Laplacian (by hand, the same way) 0.3 / 0.5 / 0.6 d ran 0.80x / 0.87x /
+# 0.85x of 0.4 d (1.92 / 0.80 / 0.79 builds a step against 0.80). The compressibility is the global default's rate form, alpha
 # (p - p^n) / dt^2 at alpha = 1e-6 1/Pa = 1 / (rho c^2), c = 32 m/s, about 10x the flow's
 # 3-3.75 m/s (tmps/mps/pressure.py), which was this scene's own first: the ci preset, one run each,
 # 2026-12-18: 13.9 CG iterations a step against 36.0 at the textbook alpha = 1e-8 on the diagonal,
