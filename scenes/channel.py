@@ -127,7 +127,8 @@ def _g(slope: float, g: float = 9.81) -> list:
 # 3.02 / 3.00 m/s (the old numerics second); the fine preset delivers the same impulse to the bed
 # per class and second (classes 1/8/32/81: 22/22/20/19 against 21-22/22-23/20-25/15-18 kg m/s a
 # second over its first 1.3-1.6 s) and the same wear shares; class 8 in more, weaker contacts
-# (README, "Channel"). The resting tank reads as closely at 2.1 d (`tmps bench ppe`), and the
+# (README, "Channel"). The resting tank reads as closely at 2.1 d (`tmps bench ppe`, the rate form:
+# bottom / deep -0.09 / +1.08 % against +0.54 / +1.33 % at 3.1 d), and the
 # single gravel's restitution at alpha_res 0.55 (class 1, the calibration's) is 0.52 at either.
 DEFAULTS = {"physics": {"gravity": _g(0.05)}, "fluid": {"viscosity": 0.0},
             "numerics": {"spacing": 0.02, "neighbor_skin": 0.4, "re_laplacian": 2.1},

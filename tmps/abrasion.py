@@ -255,8 +255,9 @@ def slot_partners(x: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]
     cell = np.floor((x - x.min(axis=0)) / radius).astype(np.int64)
     dims = cell.max(axis=0) + 1
     key = lambda c: (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
-    order = np.argsort(key(cell), kind="stable")
-    sorted_keys = key(cell)[order]
+    own = key(cell)
+    order = np.argsort(own, kind="stable")
+    sorted_keys = own[order]
     found_i, found_j = [], []
     for off in np.ndindex(3, 3, 3):
         c = cell + np.asarray(off) - 1
