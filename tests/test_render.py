@@ -233,3 +233,43 @@ def test_at_renders_the_nearest_frame_only(small_run):
     # frames at t = 0, 0.02, 0.04: --at 0.026 picks the one at 0.02 (index 1)
     out = api.render_run(small_run, views=("side",), size=SIZE, backend="splat", at=0.026, log=lambda m: None)
     assert [p.name for p in out["frames"]["side"]] == ["000001.png"]
+
+
+def test_without_particle_files_the_bed_history_is_still_written_and_rewound(tmp_path, monkeypatch):
+    # output.vtu = false leaves out the particle files only: the bed's state at every frame time is
+    # what Fig. 5's section over time is drawn from (a 10 s channel run without it drew an empty
+    # section), and a resume rewinds it with the frames
+    from tmps import bedplots, report
+
+    d = 0.01
+    ax = (np.arange(10) + 0.5) * d
+    x = np.stack(np.meshgrid(ax, ax, [-0.5 * d], indexing="ij"), -1).reshape(-1, 3)
+    p = Particles(len(x))
+    p.load(x, np.full(len(x), Kind.WALL, np.int32))
+    out, bed = OutputDir(tmp_path), _FakeBed(x, d)
+    for k, t in enumerate((0.0, 0.1, 0.2)):
+        bed.state["wear"] = np.full(len(x), (k + 1) * 1e-3)
+        out.write_frame(p, t, bed=bed, particle_file=False)
+    p.destroy()
+    out.write_bed(bed, 0.2, "final")
+    assert not list((tmp_path / "particles").glob("*.vtu")) and not (tmp_path / "particles.pvd").exists()
+    frames, final = bedplots.load(tmp_path)
+    assert [t for t, _ in frames] == [0.0, 0.1, 0.2] and final is not None
+
+    drawn = {}
+    monkeypatch.setattr(report, "save_figure", lambda fig, path: drawn.setdefault(path.name, fig))
+    bedplots.figures(tmp_path, {"config": {"numerics": {"spacing": d}}})
+    lines = drawn["bed_section.png"].axes[0].get_lines()
+    # one curve a bed file, each the mean wear it holds (1, 2, 3 mm, drawn as bed change: negative)
+    assert [float(ln.get_ydata().mean()) for ln in lines] == pytest.approx([-1.0, -2.0, -3.0])
+
+    out.rewind(out.frames[:2], 0.1)  # back to a checkpoint between the second frame and the third
+    assert sorted(f.name for f in (tmp_path / "bed").iterdir()) == [
+        f"00000{k}.{ext}" for k in (0, 1) for ext in ("npz", "ply", "vtu")]
+    # with only the final bed (a run's last frame not yet due), the section still draws it
+    for f in (tmp_path / "bed").glob("00000*"):
+        f.unlink()
+    out.write_bed(bed, 0.2, "final")
+    drawn.clear()
+    bedplots.figures(tmp_path, {"config": {"numerics": {"spacing": d}}})
+    assert len(drawn["bed_section.png"].axes[0].get_lines()) == 1

@@ -89,7 +89,8 @@ def figures(run_dir, meta, window=None) -> list[str]:
 
     fig = figure(figsize=(6.4, 4.0))
     ax = fig.subplots()
-    picks = frames if len(frames) <= 6 else [frames[i] for i in np.linspace(0, len(frames) - 1, 6).astype(int)]
+    history = frames or [(float(last["t"]), last)]  # a run's bed files, or at least its final bed
+    picks = history if len(history) <= 6 else [history[i] for i in np.linspace(0, len(history) - 1, 6).astype(int)]
     for t, st in picks:
         y, w = section(st, d, window)
         ax.plot(y, -1e3 * w, label=f"t = {t:.3g} s")

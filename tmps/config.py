@@ -134,8 +134,9 @@ class Output:
     interval: float = param(0.05, "s", 0.0, 1e4, lo_open=True, doc="simulated time between particle files")
     series_interval: float = param(0.005, "s", 0.0, 1e4, lo_open=True,
                                    doc="simulated time between rows of series.csv")
-    vtu: bool = param(True, doc="write particles/NNNNNN.vtu and particles.pvd")
-    bed_meshes: str = param("ply,vtu", doc="bed mesh formats at every particle file, comma-separated from "
+    vtu: bool = param(True, doc="write particles/NNNNNN.vtu and particles.pvd (the gravel and bed files are "
+                                "written at every frame time either way)")
+    bed_meshes: str = param("ply,vtu", doc="bed mesh formats at every frame time, comma-separated from "
                                              "ply, stl, obj, vtu ('' none); bed/final.* has all four")
 
 

@@ -132,8 +132,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         with _Signals() as signals:
             if not resume:
                 out.add_row(scene.measure(sim))
-                if out_cfg.vtu:
-                    out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats)
+                out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats, out_cfg.vtu)
                 out.flush_series()
                 save()                                    # a failure before the first interval can resume too
             out.write_run_json(info)
@@ -149,8 +148,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
                     out.add_row(scene.measure(sim))
                     book["next_series"] = next_time(book["next_series"], out_cfg.series_interval, sim.t, eps)
                 if sim.t >= book["next_frame"] - eps:
-                    if out_cfg.vtu:
-                        out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats)
+                    out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats, out_cfg.vtu)
                     out.flush_series()
                     book["next_frame"] = next_time(book["next_frame"], out_cfg.interval, sim.t, eps)
                 if sim.t >= book["next_ckpt"] - eps or time.perf_counter() - last_ckpt_wall > ck_cfg.wall_interval:

@@ -15,6 +15,10 @@
     bed/final.*           the bed at the end: npz, ply, stl, obj, vtu
     series.csv            the scene's measurements against time
 
+The gravel and bed files are written at every frame time, with or without the particle file
+(``output.vtu = false`` leaves out only ``particles/``: the bed's history, which Fig. 5's
+cross-section over time is drawn from, is a small fraction of a frame's bytes).
+
 Every file is written atomically (see :mod:`tmps.io.atomic`).
 """
 
@@ -46,12 +50,19 @@ class OutputDir:
         self.rows: list[dict] = []
 
     # ------------------------------------------------------------------ particles
-    def write_frame(self, particles, t: float, bodies=None, bed=None, bed_meshes=("ply", "vtu")) -> Path:
+    def write_frame(self, particles, t: float, bodies=None, bed=None, bed_meshes=("ply", "vtu"),
+                    particle_file: bool = True) -> Path | None:
+        """Frame ``k`` (the next): ``bodies/k.csv`` and ``bed/k.*`` where the scene has them, and
+        ``particles/k.vtu`` unless ``particle_file`` is off (the frame then has no name, and the
+        ``.pvd`` does not list it). Returns the particle file's path, or None."""
         k = len(self.frames)
         if bodies is not None and bodies.active:
             self.write_bodies(bodies, k)
         if bed is not None:
             self.write_bed(bed, t, f"{k:06d}", bed_meshes)
+        if not particle_file:
+            self.frames.append((t, ""))
+            return None
         name = f"particles/{k:06d}.vtu"
         arrays = particles.to_numpy(("x",) + tuple(VTU_FIELDS.values()))
         x = arrays["x"]
@@ -98,7 +109,7 @@ class OutputDir:
         lines = ['<?xml version="1.0"?>',
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
                  "  <Collection>"]
-        for t, name in self.frames:
+        for t, name in filter(lambda f: f[1], self.frames):
             lines.append(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{name}"/>')
         lines += ["  </Collection>", "</VTKFile>", ""]
         write_text(self.root / "particles.pvd", "\n".join(lines))
@@ -112,8 +123,9 @@ class OutputDir:
         for f in (self.root / "particles").glob("*.vtu"):
             if f"particles/{f.name}" not in keep:
                 f.unlink()
+        kept = {f"{k:06d}" for k in range(len(self.frames))}  # frame k's gravel and bed files
         for f in [*(self.root / "bodies").glob("*.csv"), *(self.root / "bed").glob("*.*")]:
-            if f"particles/{f.stem}.vtu" not in keep:  # bed/final.* too: the run is not finished
+            if f.name.split(".")[0] not in kept:  # bed/final.* too: the run is not finished
                 f.unlink()
         self._write_pvd()
         path = self.root / "series.csv"
