@@ -45,6 +45,31 @@ def test_too_large_dt_cap_is_limited_by_courant_and_force(tmp_path):
         assert worst < 0.5
 
 
+def test_the_pressure_limit_reads_this_steps_pressure_acceleration():
+    # health() reports the water's largest |grad p| / rho of the step (the gradient the correction
+    # applied), and the next step is held to k_p sqrt(d / a_p) when that is the tightest limit: on the
+    # peer tank's fastest setting the Courant limit alone let a run-up particle jump from 3.9 to 6 m/s
+    # in one 2.06 ms step (Courant 1.23, the guard's stop) after its pressure acceleration had climbed
+    # from 450 to 2400 m/s^2 over five steps (README "Speed", "The pressure limit")
+    from tmps.state import Kind
+
+    sc = scene.load("dam_break")
+    cfg = sc.config("ci")
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        d, k = sim.derived.d, cfg.numerics.pressure_number
+        for _ in range(5):
+            info = sim.advance()
+        a = sim.particles.to_numpy(("acc", "kind"))
+        water = a["kind"] == Kind.FLUID
+        a_p = np.linalg.norm(a["acc"][water], axis=1).max() / cfg.fluid.density
+        assert info["amax"] == pytest.approx(a_p, rel=1e-12) and a_p > 0
+        assert sim.dt == pytest.approx(sim.next_dt(info["vmax"], info["amax"]), rel=1e-15)
+        # a spike of 1e6 m/s^2 (a pair squeezed at a wall) makes the pressure limit the tightest one
+        spike = 1e6
+        assert sim.next_dt(info["vmax"], spike) == pytest.approx(k * math.sqrt(d / spike), rel=1e-15)
+        assert sim.next_dt(info["vmax"], spike) < sim.next_dt(info["vmax"], 0.0)
+
+
 def test_nan_stops_with_a_clear_message():
     sc = scene.load("dam_break")
     cfg = sc.config("ci")

@@ -800,6 +800,13 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), surface_count 0.8, gamma 0.1",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.0}}),
+                 # the pressure limit off (numerics.pressure_number, 0.5 since 2026-12-22; the rows measured
+                 # before had none): so, 2 of 10 perturbed runs of the row above stopped on the Courant guard
+                 # in the run-up at the far wall (t = 0.367 s; README "Speed", "The pressure limit")
+                 ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), surface_count 0.8, gamma 0.1, "
+                  "no pressure limit",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1,
+                                "pressure_number": 0.0}, "fluid": {"viscosity": 0.0}}),
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), gamma 0.1",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.0}}),

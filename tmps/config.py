@@ -65,6 +65,10 @@ class Numerics:
     viscous_number: float = param(0.1, "", 0.0, 0.5, lo_open=True, doc="viscous limit dt <= k d^2 / nu")
     force_number: float = param(0.25, "", 0.0, 1.0, lo_open=True,
                                 doc="body-force limit dt <= k sqrt(d / |g|)")
+    pressure_number: float = param(0.5, "", 0.0, 1.0,
+                                   doc="pressure-force limit dt <= k sqrt(d / a_p), a_p the water's largest "
+                                   "|grad p| / rho in the last step (0: off): it shortens the step as a "
+                                   "splash builds, where the Courant limit sees the jump only after it")
     dt_max: float = param(1e-3, "s", 0.0, 1.0, lo_open=True, doc="upper cap on the adaptive time step")
     surface_threshold: float = param(0.97, "", 0.5, 1.0, hi_open=True,
                                      doc="free surface where n* < beta n0 (then p = 0, Dirichlet)")

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 
 from . import backend
@@ -389,12 +391,21 @@ class Simulation:
             out["feeder"] = self.feeder.state()
         return out
 
-    def next_dt(self, vmax: float) -> float:
-        """min(dt_max, C d / u_max, viscous limit, body-force limit)."""
+    def next_dt(self, vmax: float, amax: float = 0.0) -> float:
+        """min(dt_max, C d / u_max, viscous limit, body-force limit, k_p sqrt(d / a_p)).
+
+        ``amax`` (a_p): the water's largest pressure acceleration in the last step. The Courant
+        limit reads the last step's speeds; where the water hits a wall its pressure acceleration
+        climbs for some steps first (the peer tank's run-up at the far wall: 450 to 2400 m/s^2 over
+        five steps, then a particle from 3.9 to 6 m/s in one step of 2.06 ms, a Courant number of
+        1.23), and the pressure limit shortens the step before the jump
+        (``numerics.pressure_number``)."""
         num, d = self.cfg.numerics, self.derived
         dt = min(num.dt_max, d.dt_visc, d.dt_force)
         if vmax > 0:
             dt = min(dt, num.courant * d.d / vmax)
+        if amax > 0 and num.pressure_number > 0:
+            dt = min(dt, num.pressure_number * math.sqrt(d.d / amax))
         return dt
 
     def advance(self, timers: dict | None = None) -> dict:

@@ -113,12 +113,12 @@ def advance(sim, timers: dict | None = None) -> dict:
     if sim.drain_due():
         sim.drain()                                                  # outflow, if no build took it in time
     mark("boundaries")
-    vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
+    vmax, bad, out, amax = ops.health(p.n, p.dyn, p.info, p.acc, f64x3(*sim.lo), f64x3(*sim.hi), rho)
     info = {"step": sim.step, "t": sim.t, "dt": dt, "cg_iterations": it, "cg_residual": res,
-            "vmax": float(vmax), "courant": float(vmax) * dt / d.d}
+            "vmax": float(vmax), "courant": float(vmax) * dt / d.d, "amax": float(amax)}
     sim.last = info
     _guard(sim, info, int(bad), int(out))                            # NaN, escape, CG, Courant
-    sim.dt = sim.next_dt(float(vmax))                                # CFL / viscous / force limits
+    sim.dt = sim.next_dt(float(vmax), float(amax))                   # CFL / viscous / force / pressure limits
     mark("guards")
     return info
 

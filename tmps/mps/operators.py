@@ -36,6 +36,7 @@ DUMMY = int(Kind.DUMMY)
 SOLID = int(Kind.SOLID)
 
 f64x3 = ti.types.vector(3, ti.f64)  # host constants travel as f64, cast inside
+f64x4 = ti.types.vector(4, ti.f64)
 
 
 @ti.func
@@ -361,11 +362,14 @@ def correct(n: ti.i32, dyn: ti.template(), info: ti.template(), grad: ti.templat
 
 
 @ti.kernel
-def health(n: ti.i32, dyn: ti.template(), info: ti.template(), lo_: f64x3, hi_: f64x3) -> f64x3:
-    """(max speed, non-finite count, out-of-box count) over the live moving particles."""
+def health(n: ti.i32, dyn: ti.template(), info: ti.template(), grad: ti.template(), lo_: f64x3, hi_: f64x3,
+           rho: float) -> f64x4:
+    """(max speed, non-finite count, out-of-box count) over the live moving particles, and the
+    water's largest pressure acceleration |grad p| / rho (``grad``: this step's pressure gradient)."""
     lo = ti.cast(lo_, float)
     hi = ti.cast(hi_, float)
     vmax = 0.0
+    amax = 0.0
     bad = 0
     out = 0
     for i in range(n):
@@ -377,6 +381,10 @@ def health(n: ti.i32, dyn: ti.template(), info: ti.template(), lo_: f64x3, hi_: 
                 bad += 1
             else:
                 ti.atomic_max(vmax, s)
+                if info[i].kind == FLUID:
+                    a = grad[i].norm() / rho
+                    if not (ti.math.isnan(a) or ti.math.isinf(a)):
+                        ti.atomic_max(amax, a)
             if (x < lo).any() or (x > hi).any():
                 out += 1
-    return f64x3(vmax, bad, out)
+    return f64x4(vmax, bad, out, amax)
