@@ -188,6 +188,15 @@ class _FakeBed:
         return self.state
 
 
+def _wall_sheet(m: int, d: float):
+    """An m x m sheet of wall particles half a spacing below z = 0: positions and loaded Particles."""
+    ax = (np.arange(m) + 0.5) * d
+    x = np.stack(np.meshgrid(ax, ax, [-0.5 * d], indexing="ij"), -1).reshape(-1, 3)
+    p = Particles(len(x))
+    p.load(x, np.full(len(x), Kind.WALL, np.int32))
+    return x, p
+
+
 def test_bed_view_needs_a_bed(small_run):
     with pytest.raises(RenderError, match="no bed/"):
         api.render_run(small_run, views=("bed",), size=SIZE, backend="splat", log=lambda m: None)
@@ -198,10 +207,7 @@ def test_bed_is_coloured_by_its_wear(tmp_path, backend):
     from matplotlib import colormaps
 
     d = 0.01
-    ax = (np.arange(20) + 0.5) * d
-    x = np.stack(np.meshgrid(ax, ax, [-0.5 * d], indexing="ij"), -1).reshape(-1, 3)
-    p = Particles(len(x))
-    p.load(x, np.full(len(x), Kind.WALL, np.int32))
+    x, p = _wall_sheet(20, d)
     out = OutputDir(tmp_path)
     out.write_frame(p, 0.0, bed=_FakeBed(x, d))
     p.destroy()
@@ -242,10 +248,7 @@ def test_without_particle_files_the_bed_history_is_still_written_and_rewound(tmp
     from tmps import bedplots, report
 
     d = 0.01
-    ax = (np.arange(10) + 0.5) * d
-    x = np.stack(np.meshgrid(ax, ax, [-0.5 * d], indexing="ij"), -1).reshape(-1, 3)
-    p = Particles(len(x))
-    p.load(x, np.full(len(x), Kind.WALL, np.int32))
+    x, p = _wall_sheet(10, d)
     out, bed = OutputDir(tmp_path), _FakeBed(x, d)
     for k, t in enumerate((0.0, 0.1, 0.2)):
         bed.state["wear"] = np.full(len(x), (k + 1) * 1e-3)
