@@ -342,6 +342,8 @@ def summarize(series, cfg, layout) -> dict:
                "wear_share": wear_cls.get(str(c), {}).get("wear_share", 0.0),
                "mean_impulse": wear_cls.get(str(c), {}).get("mean_impulse", 0.0),
                "impacts": wear_cls.get(str(c), {}).get("impacts", 0),
+               "contacts": wear_cls.get(str(c), {}).get("contacts", 0),
+               "mean_impulse_per_contact": wear_cls.get(str(c), {}).get("mean_impulse_per_contact", 0.0),
                "hops": salt.get(str(c), {}).get("hops", 0),
                "hop_length_m": salt.get(str(c), {}).get("hop_length", 0.0),
                "hop_height_m": salt.get(str(c), {}).get("hop_height", 0.0)}
@@ -408,11 +410,11 @@ def report(run_dir, series, meta) -> list[str]:
     fig.tight_layout()
     save_figure(fig, run_dir / "saltation.png")
     lines += ["![saltation per class](saltation.png)", "",
-              "| class | diameter (cm) | fed | tau* | share of wear | mean impulse (kg m/s) | hops | "
+              "| class | diameter (cm) | fed | tau* | share of wear | mean impulse per contact (kg m/s) | hops | "
               "hop length (m) | hop height (m) |", "|---|---|---|---|---|---|---|---|---|"]
     for c, r in cls.items():
         lines.append(f"| {c} | {100 * r['diameter_m']:.2f} | {r['fed']} | {r['tau_star']:.3f} | "
-                     f"{100 * r['wear_share']:.1f} % | {r['mean_impulse']:.3g} | {r['hops']} | "
+                     f"{100 * r['wear_share']:.1f} % | {r.get('mean_impulse_per_contact', 0.0):.3g} | {r['hops']} | "
                      f"{r['hop_length_m']:.3f} | {r['hop_height_m']:.3f} |")
     lines.append("")
     return lines

@@ -104,6 +104,29 @@ def test_double_impulse_doubles_the_wear_and_classes_sum_to_total():
     assert both["class_impulse"][abrasion.CLASS_INDEX[32]] == pytest.approx(0.1)
 
 
+def test_a_contact_of_several_steps_is_one_contact_and_as_many_impacts():
+    # the paper's Fig. 7 counts collisions: a gravel in touch over consecutive steps makes one contact
+    # (bodies.repel flags the step a contact begins) and one impact a step; the mean impulse per
+    # contact is the contact's whole impulse
+    from tmps.abrasion import bed_summary
+
+    lay = _bed_layout()
+    centre = (M * M) // 2
+    with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
+        parts, bodies, bed = sim.particles, sim.bodies, sim.bed
+        ids = parts.to_numpy(("id",))["id"]
+        bodies.info.alive[0], bodies.info.cls[0], bodies.used = 1, 8, 1
+        ab = sim.cfg.abrasion
+        for started, J in ((1, 0.01), (0, 0.02), (0, 0.03), (1, 0.04)):  # a contact of 3 steps, then one of 1
+            bodies.log.hit[0] = int(np.nonzero(ids == centre)[0][0])
+            bodies.log.impulse[0], bodies.log.started[0] = J, started
+            bed.apply(parts, bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        s = bed_summary(bed.to_numpy(), D)["classes"]["8"]
+    assert (s["impacts"], s["contacts"]) == (4, 2)
+    assert s["mean_impulse"] == pytest.approx(0.10 / 4, rel=1e-12)
+    assert s["mean_impulse_per_contact"] == pytest.approx(0.10 / 2, rel=1e-12)
+
+
 def test_no_impact_no_wear():
     out = _hit([0.0])
     assert not out["wear"].any() and np.array_equal(out["particles"], out["x_start"])

@@ -99,14 +99,15 @@ class Bed:
         self.partners = ti.field(ti.i32)        # slots within r_eabr (itself included)
         self.wear_class = ti.types.vector(NCLASS, float).field()  # the wear by gravel class
         self.class_impulse = ti.field(float)   # sum of impulses per class (kg m/s)
-        self.class_impacts = ti.field(ti.i32)  # impacts per class
+        self.class_impacts = ti.field(ti.i32)  # impacts per class: steps of contact
+        self.class_contacts = ti.field(ti.i32)  # contact events per class: runs of steps in touch
         self.column_of = ti.field(ti.i32)
         self.surface_id = ti.field(ti.i32)
         s = max(1, self.slots)
         fb.dense(ti.i, s).place(self.x, self.x0, self.n0, self.normal, self.wear, self.dwear, self.impacts,
                                 self.members, self.room, self.npartners, self.surface_id, self.wear_class)
         fb.dense(ti.ij, (s, MAX_PARTNERS)).place(self.partners)
-        fb.dense(ti.i, NCLASS).place(self.class_impulse, self.class_impacts)
+        fb.dense(ti.i, NCLASS).place(self.class_impulse, self.class_impacts, self.class_contacts)
         fb.dense(ti.i, max(1, self.id_range)).place(self.column_of)
         self._tree = fb.finalize()
         # host I/O through `tmps.hostio`: one kernel for each tuple and direction
@@ -173,7 +174,7 @@ class Bed:
         surface, the columns move; returns the number of impacts on the bed."""
         hits = int(wear(bodies.used, self.id_range, particles.info, bodies.info, bodies.log, self.x, self.wear,
                         self.dwear, self.impacts, self.wear_class, self.class_impulse, self.class_impacts,
-                        self.column_of, self.partners, self.npartners, alpha_abr, r_abr, d))
+                        self.class_contacts, self.column_of, self.partners, self.npartners, alpha_abr, r_abr, d))
         if hits:
             reframe(self.slots, self.x0, self.n0, self.normal, self.wear, self.partners, self.npartners,
                     frame_radius)
@@ -183,7 +184,7 @@ class Bed:
 
     #: per-slot state (checkpoints, frames, meshes), the per-class books, what :meth:`load` restores
     SLOT_STATE = ("x", "x0", "n0", "normal", "wear", "impacts", "members", "wear_class", "surface_id")
-    CLASS_STATE = ("class_impulse", "class_impacts")
+    CLASS_STATE = ("class_impulse", "class_impacts", "class_contacts")
     RESTORED = ("x", "x0", "n0", "normal", "wear", "impacts", "wear_class")
 
     def to_numpy(self) -> dict[str, np.ndarray]:
@@ -198,7 +199,9 @@ class Bed:
         """Restore the state :meth:`to_numpy` gave (after :meth:`attach`; partners and columns are
         geometry, found again)."""
         hostio.write(self._restore_io, a, 0, self.slots, self.slots)
-        hostio.write(self._class_io, a, 0, NCLASS, NCLASS)
+        books = dict(a)
+        books.setdefault("class_contacts", np.zeros(NCLASS, np.int32))  # a checkpoint from before 2026-12-22
+        hostio.write(self._class_io, books, 0, NCLASS, NCLASS)
 
     def destroy(self) -> None:
         if self._tree is not None:
@@ -208,7 +211,8 @@ class Bed:
 
 def bed_summary(bed: dict, d: float) -> dict:
     """run.json's account of a bed state (:meth:`Bed.to_numpy`): worn volume (sum of wear times the
-    slot area d^2), deepest point, impacts, and per gravel class its impacts, impulse and wear share."""
+    slot area d^2), deepest point, impacts, and per gravel class its impacts (steps of contact), contacts
+    (contact events: runs of steps in touch, the paper's Fig. 7 count), impulse and wear share."""
     from .io.bedmesh import oriented_faces, quality
 
     wear_ = np.asarray(bed["wear"], float)
@@ -219,10 +223,13 @@ def bed_summary(bed: dict, d: float) -> dict:
     per_class = {}
     for c, name in enumerate(CLASS_NAMES):
         n = int(bed["class_impacts"][c])
+        m = int(bed["class_contacts"][c]) if "class_contacts" in bed else 0  # bed files before 2026-12-22: 0
         v = float(np.asarray(bed["wear_class"])[:, c].sum() * d * d)
         if n or v:
-            per_class[name] = {"impacts": n, "impulse_sum": float(bed["class_impulse"][c]),
-                               "mean_impulse": float(bed["class_impulse"][c]) / n if n else 0.0,
+            J = float(bed["class_impulse"][c])
+            per_class[name] = {"impacts": n, "contacts": m, "impulse_sum": J,
+                               "mean_impulse": J / n if n else 0.0,
+                               "mean_impulse_per_contact": J / m if m else 0.0,
                                "worn_volume": v, "wear_share": v / vol if vol > 0 else 0.0}
     f = oriented_faces(bed["uv"], np.asarray(bed["x0"], float), np.asarray(bed["n0"], float))
     return {"slots": len(wear_), "worn_volume": vol, "max_wear": float(wear_[k]), "max_wear_d": float(wear_[k] / d),
@@ -341,7 +348,7 @@ def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info:
 def wear(nbodies: ti.i32, id_range: ti.i32, pinfo: ti.template(), binfo: ti.template(), log: ti.template(),
          x: ti.template(), wear_: ti.template(), dwear: ti.template(), impacts: ti.template(),
          wear_class: ti.template(), class_impulse: ti.template(), class_impacts: ti.template(),
-         column_of: ti.template(), partners: ti.template(), npartners: ti.template(), alpha_abr: float,
+         class_contacts: ti.template(), column_of: ti.template(), partners: ti.template(), npartners: ti.template(), alpha_abr: float,
          r_abr: float, d: float) -> ti.i32:
     """Eqs. 13-14 for every gravel whose wall repulsion acted this step on an erodible column.
 
@@ -363,6 +370,7 @@ def wear(nbodies: ti.i32, id_range: ti.i32, pinfo: ti.template(), binfo: ti.temp
                 impacts[col] += 1
                 class_impulse[k] += log[b].impulse
                 class_impacts[k] += 1
+                class_contacts[k] += log[b].started                    # a contact event began this step
                 for p in range(ti.min(npartners[col], MAX_PARTNERS)):
                     s = partners[col, p]
                     r = (x[s] - x[col]).norm()

@@ -112,14 +112,18 @@ def figures(run_dir, meta, window=None) -> list[str]:
     save_figure(fig, root / "bed_classes.png")
 
     impacts, impulse = last["class_impacts"], last["class_impulse"]
+    contacts = last["class_contacts"] if "class_contacts" in last else np.zeros_like(impacts)  # older bed files
     fig = figure(figsize=(5.6, 4.0))
     ax = fig.subplots()
     diam = [nominal_diameter(c, d) * 100 for c in CLASS_INDEX]
-    mean = [impulse[k] / impacts[k] if impacts[k] else np.nan for k in CLASS_INDEX.values()]
-    ax.plot(diam, mean, "o-")
+    for count, label in ((contacts, "per contact (a run of steps in touch)"), (impacts, "per step of contact")):
+        if count.any():
+            ax.plot(diam, [impulse[k] / count[k] if count[k] else np.nan for k in CLASS_INDEX.values()], "o-",
+                    label=label)
     ax.set_xlabel("gravel diameter (cm)")
-    ax.set_ylabel("mean impulse per impact (kg m/s)")
+    ax.set_ylabel("mean impulse on the bed (kg m/s)")
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, root / "bed_impulse.png")
 
@@ -129,15 +133,18 @@ def figures(run_dir, meta, window=None) -> list[str]:
               f"Worn volume {vol * 1e6:.4g} cm^3 (sum of wear x d^2), deepest {1e3 * last['wear'].max():.4g} mm "
               f"({last['wear'].max() / d:.3g} d) at x0 = {np.round(last['x0'][int(np.argmax(last['wear']))], 4).tolist()}"
               f" m, {int(last['impacts'].sum())} impacts on the bed.", "",
-              "| class | diameter (cm) | impacts | mean impulse (kg m/s) | worn volume (cm^3) | share of wear |",
-              "|---|---|---|---|---|---|"]
+              "Impacts count the steps of contact, contacts the runs of steps in touch (the paper's collisions).",
+              "",
+              "| class | diameter (cm) | impacts | contacts | mean impulse per impact / per contact (kg m/s) | "
+              "worn volume (cm^3) | share of wear |",
+              "|---|---|---|---|---|---|---|"]
     for k, name in enumerate(names):
-        n = int(impacts[k])
+        n, m = int(impacts[k]), int(contacts[k])
         v = float(last["wear_class"][:, k].sum() * d * d)
         if not n and not v:
             continue
         diam_cm = f"{nominal_diameter(int(name), d) * 100:.2f}" if name.isdigit() else "-"
-        lines.append(f"| {name} | {diam_cm} | {n} | {impulse[k] / n if n else 0:.4g} | {v * 1e6:.4g} | "
-                     f"{v / vol if vol > 0 else 0:.1%} |")
+        lines.append(f"| {name} | {diam_cm} | {n} | {m} | {impulse[k] / n if n else 0:.4g} / "
+                     f"{impulse[k] / m if m else 0:.4g} | {v * 1e6:.4g} | {v / vol if vol > 0 else 0:.1%} |")
     lines.append("")
     return lines

@@ -85,7 +85,7 @@ STATE = ("c", "q", "v", "L", "w")
 NOT_YET = -1e30  # u_out before the gravel has separated from the wall
 NO_HIT = (1 << 63) - 1  # work.hit_key when no wall particle is touched
 INFO = ("id", "cls", "alive", "count", "mass", "inv_inertia")
-LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit")
+LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit", "started")
 
 
 def body_types():
@@ -97,9 +97,10 @@ def body_types():
     # impacts: contact events (approach after no contact); touching: in contact this step;
     # t_first, u_in, zeta: time, normal velocity and normal of the first impact; u_out: the normal
     # velocity at separation (the first step after it out of contact); impulse: M |dv| of this step's repulsion;
-    # hit: the touched wall particle nearest the centroid this step (-1: none; ties: the lower index)
+    # hit: the touched wall particle nearest the centroid this step (-1: none; ties: the lower index);
+    # started: a contact event (an impact) began this step
     log = ti.types.struct(impacts=ti.i32, touching=ti.i32, t_first=float, u_in=float, u_out=float,
-                          zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32)
+                          zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32, started=ti.i32)
     # pairs: the body's approaching gravel-gravel pairs this step (the collision shares its impulse)
     work = ti.types.struct(pairs=ti.i32)
     return state, info, log, work
@@ -189,8 +190,13 @@ class Bodies:
             self.added(arrays["info_count"])
             return
         for prefix, names in (("state", STATE), ("info", INFO), ("log", LOG)):
-            hostio.write(self._host[prefix], {name: arrays[f"{prefix}_{name}"] for name in names}, 0, used,
-                         self.capacity, fill={"hit": -1})
+            got = {name: arrays[f"{prefix}_{name}"] for name in names if f"{prefix}_{name}" in arrays}
+            if prefix == "log" and "started" not in got:  # a checkpoint from before 2026-12-22: a per-step flag
+                got["started"] = np.zeros(used, np.int32)
+            missing = [name for name in names if name not in got]
+            if missing:
+                raise ValueError(f"the bodies' arrays lack {prefix}_{missing[0]}")
+            hostio.write(self._host[prefix], got, 0, used, self.capacity, fill={"hit": -1})
         self.used, self.next_id = int(used), int(next_id)
         self.added(arrays["info_count"])
 
@@ -383,6 +389,7 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti
     for b in range(nbodies):
         log[b].impulse = 0.0
         log[b].hit = -1
+        log[b].started = 0
         if binfo[b].alive == 1:
             normal = ti.Vector([0.0, 0.0, 0.0])
             contacts = 0
@@ -412,6 +419,7 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti
                     log[b].impulse_sum += log[b].impulse
                     if log[b].touching == 0:
                         log[b].impacts += 1
+                        log[b].started = 1
                         if log[b].impacts == 1:
                             log[b].t_first = t
                             log[b].u_in = u
