@@ -123,7 +123,8 @@ def figures(run_dir, meta, window=None) -> list[str]:
     ax.set_xlabel("gravel diameter (cm)")
     ax.set_ylabel("mean impulse on the bed (kg m/s)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_lines():  # a bed no gravel touched has no curve to name
+        ax.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, root / "bed_impulse.png")
 
