@@ -412,7 +412,7 @@ def report(run_dir, series, meta) -> list[str]:
     lines += ["![saltation per class](saltation.png)", "",
               "| class | diameter (cm) | fed | tau* | share of wear | mean impulse per contact (kg m/s) | hops | "
               "hop length (m) | hop height (m) |", "|---|---|---|---|---|---|---|---|---|"]
-    for c, r in cls.items():
+    for c, r in cls.items():  # (a run.json from before 2026-12-22 has no contacts: .get)
         lines.append(f"| {c} | {100 * r['diameter_m']:.2f} | {r['fed']} | {r['tau_star']:.3f} | "
                      f"{100 * r['wear_share']:.1f} % | {r.get('mean_impulse_per_contact', 0.0):.3g} | {r['hops']} | "
                      f"{r['hop_length_m']:.3f} | {r['hop_height_m']:.3f} |")

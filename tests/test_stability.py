@@ -59,6 +59,14 @@ def test_the_pressure_limit_reads_this_steps_pressure_acceleration():
         d, k = sim.derived.d, cfg.numerics.pressure_number
         for _ in range(5):
             info = sim.advance()
+        # the gradient is a work array a sort does not carry: compare on a step with no list build,
+        # where it still lines up with the particles
+        for _ in range(30):
+            builds = sim.neighbors.builds
+            info = sim.advance()
+            if sim.neighbors.builds == builds:
+                break
+        assert sim.neighbors.builds == builds
         a = sim.particles.to_numpy(("acc", "kind"))
         water = a["kind"] == Kind.FLUID
         a_p = np.linalg.norm(a["acc"][water], axis=1).max() / cfg.fluid.density

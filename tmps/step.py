@@ -74,7 +74,7 @@ def advance(sim, timers: dict | None = None) -> dict:
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
                           ops.GRADIENT_FORMS[num.gradient], p.acc,
                           num.gradient_floor * d.d)                  # grad p at x*, close pairs capped
-    ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho, ratio)           # u += -dt/rho_i grad p; x += dt u'
+    amax = ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho, ratio)    # u += -dt/rho_i grad p; x += dt u'
     mark("correct")
     sim.refresh_neighbors()                                          # and after that move, for the guard and gravel
     mark("neighbours")
@@ -113,7 +113,7 @@ def advance(sim, timers: dict | None = None) -> dict:
     if sim.drain_due():
         sim.drain()                                                  # outflow, if no build took it in time
     mark("boundaries")
-    vmax, bad, out, amax = ops.health(p.n, p.dyn, p.info, p.acc, f64x3(*sim.lo), f64x3(*sim.hi), rho)
+    vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
     info = {"step": sim.step, "t": sim.t, "dt": dt, "cg_iterations": it, "cg_residual": res,
             "vmax": float(vmax), "courant": float(vmax) * dt / d.d, "amax": float(amax)}
     sim.last = info

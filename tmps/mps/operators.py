@@ -36,7 +36,6 @@ DUMMY = int(Kind.DUMMY)
 SOLID = int(Kind.SOLID)
 
 f64x3 = ti.types.vector(3, ti.f64)  # host constants travel as f64, cast inside
-f64x4 = ti.types.vector(4, ti.f64)
 
 
 @ti.func
@@ -351,25 +350,30 @@ GRADIENT_FORMS = {"plain": 0, "pmin": 1}
 
 @ti.kernel
 def correct(n: ti.i32, dyn: ti.template(), info: ti.template(), grad: ti.template(), dt: float,
-            rho: float, ratio: float):
-    """u' = -dt/rho_i grad p;  u += u';  x += dt u'  (rho_i = rho, or ratio rho for solid particles)."""
+            rho: float, ratio: float) -> ti.f64:
+    """u' = -dt/rho_i grad p;  u += u';  x += dt u'  (rho_i = rho, or ratio rho for solid particles).
+    Returns the water's largest pressure acceleration |grad p| / rho, read here, where the gradient
+    is applied (the work array ``grad`` does not follow a later sort of the particles)."""
+    amax = 0.0
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         if moving(info[i].kind):
             du = -dt / (rho * relative_density(info[i].kind, ratio)) * grad[i]
             dyn[i].v += du
             dyn[i].x += dt * du
+            if info[i].kind == FLUID:
+                a = grad[i].norm() / rho
+                if not (ti.math.isnan(a) or ti.math.isinf(a)):  # a non-finite state is the guard's to report
+                    ti.atomic_max(amax, a)
+    return amax
 
 
 @ti.kernel
-def health(n: ti.i32, dyn: ti.template(), info: ti.template(), grad: ti.template(), lo_: f64x3, hi_: f64x3,
-           rho: float) -> f64x4:
-    """(max speed, non-finite count, out-of-box count) over the live moving particles, and the
-    water's largest pressure acceleration |grad p| / rho (``grad``: this step's pressure gradient)."""
+def health(n: ti.i32, dyn: ti.template(), info: ti.template(), lo_: f64x3, hi_: f64x3) -> f64x3:
+    """(max speed, non-finite count, out-of-box count) over the live moving particles."""
     lo = ti.cast(lo_, float)
     hi = ti.cast(hi_, float)
     vmax = 0.0
-    amax = 0.0
     bad = 0
     out = 0
     for i in range(n):
@@ -381,10 +385,6 @@ def health(n: ti.i32, dyn: ti.template(), info: ti.template(), grad: ti.template
                 bad += 1
             else:
                 ti.atomic_max(vmax, s)
-                if info[i].kind == FLUID:
-                    a = grad[i].norm() / rho
-                    if not (ti.math.isnan(a) or ti.math.isinf(a)):
-                        ti.atomic_max(amax, a)
             if (x < lo).any() or (x > hi).any():
                 out += 1
-    return f64x4(vmax, bad, out, amax)
+    return f64x3(vmax, bad, out)
