@@ -21,6 +21,7 @@ speed issue, 54k fluid particles, 167k in all, 0.4 s) about 7 minutes.
 from dataclasses import dataclass
 
 import numpy as np
+import taichi as ti
 
 from tmps import geometry
 from tmps.config import param
@@ -102,24 +103,76 @@ def front(x: np.ndarray, d: float) -> float:
     return float(x[low, 0].max() + 0.5 * d) if low.any() else 0.0
 
 
+#: the gauge's sums run over this many fixed slices of the particle slots, each summed in order by
+#: one thread, and the slices are added on the host in order: the same bits on any thread count
+GAUGE_SLICES = 256
+f64x3 = ti.types.vector(3, ti.f64)
+FLUID = int(Kind.FLUID)
+
+
+@ti.kernel
+def _gauge(n: ti.i32, dyn: ti.template(), info: ti.template(), low: ti.f64, tol: ti.f64, tank: f64x3,
+           out: ti.types.ndarray()):
+    """Per slice k of the slots: out[k] = (the farthest x of the water below z = ``low``, or -1e300;
+    the sum of |v|^2 over the water; the water behind a wall face: outside the tank's x or y faces
+    by more than ``tol`` below its walls' top, or under its floor)."""
+    chunk = (n + GAUGE_SLICES - 1) // GAUGE_SLICES
+    for k in range(GAUGE_SLICES):
+        far = ti.f64(-1e300)  # f64 whatever the particles' precision: the sum is the series' own
+        vv = ti.f64(0.0)
+        behind = 0
+        for i in range(k * chunk, ti.min(n, (k + 1) * chunk)):
+            if info[i].kind == FLUID:
+                x = ti.cast(dyn[i].x, ti.f64)
+                v = ti.cast(dyn[i].v, ti.f64)
+                if x[2] < low:
+                    far = ti.max(far, x[0])
+                vv += v.dot(v)
+                side = x[0] < -tol or x[0] > tank[0] + tol or x[1] < -tol or x[1] > tank[1] + tol
+                if (x[2] <= tank[2] and side) or x[2] < -tol:
+                    behind += 1
+        out[k, 0] = far
+        out[k, 1] = vv
+        out[k, 2] = behind
+
+
 def measure(sim) -> dict:
+    """The series' row, read on the device (`_gauge`: three numbers a slice, where reading every
+    particle to the host took 37 ms at the peer tank's 167k; `measure_on_host` is the same row from
+    the particles' arrays, for the tests)."""
+    d = sim.derived.d
+    p = sim.particles
+    out = np.zeros((GAUGE_SLICES, 3))
+    # the wall guard puts particles exactly on a face: allow round-off, nothing more
+    _gauge(p.n, p.dyn, p.info, 1.5 * d, 1e-6 * d, f64x3(*sim.layout.extra["tank"]), out)
+    far = out[:, 0].max()
+    vv = 0.0
+    for s in out[:, 1]:  # in order: the same bits on any thread count
+        vv += s
+    return _row(sim, float(far + 0.5 * d) if far > -1e299 else 0.0, vv, int(out[:, 2].sum()))
+
+
+def measure_on_host(sim) -> dict:
+    """`measure` from the particles' arrays read to the host (numpy): the reference for its test."""
     a = sim.particles.to_numpy(("x", "v", "kind"))
     f = a["kind"] == Kind.FLUID
-    x, v = a["x"][f], a["v"][f]
+    x, v = a["x"][f].astype(np.float64), a["v"][f].astype(np.float64)
     d = sim.derived.d
     lx, ly, lz = sim.layout.extra["tank"]
-    aw = sim.layout.extra["a"]
-    g = float(np.linalg.norm(sim.derived.gravity))
-    z = front(x, d)
-    tol = 1e-6 * d  # the wall guard puts particles exactly on a face: allow round-off, nothing more
+    tol = 1e-6 * d
     # behind a face that exists: the side walls end at the tank's height, and spray thrown over
     # them (the `wall` preset's run-up sent a pair to 4.5 a over walls 4 a high) is behind none
     below_top = x[:, 2] <= lz
     outside = int(np.sum((below_top & ((x[:, 0] < -tol) | (x[:, 0] > lx + tol) | (x[:, 1] < -tol)
                                        | (x[:, 1] > ly + tol))) | (x[:, 2] < -tol)))
+    return _row(sim, front(x, d), float(np.sum(v * v)), outside)
+
+
+def _row(sim, z: float, vv: float, outside: int) -> dict:
+    aw = sim.layout.extra["a"]
+    g = float(np.linalg.norm(sim.derived.gravity))
     return {"t": sim.t, "front": z, "T": sim.t * np.sqrt(2 * g / aw), "Z": z / aw,
-            "kinetic_energy": 0.5 * sim.cfg.fluid.density * d**3 * float(np.sum(v * v)),
-            "outside": outside}
+            "kinetic_energy": 0.5 * sim.cfg.fluid.density * sim.derived.d**3 * vv, "outside": outside}
 
 
 def front_error(T_sim, Z_sim, T_ref, Z_ref) -> float:

@@ -100,3 +100,30 @@ def test_front_lead_and_speed_split_the_error():
     # a front that never gets going has no lead to read (fewer than two points reached)
     lead, _ = db.front_lead(T, np.ones_like(T), Tm, Zm)
     assert np.isnan(lead)
+
+
+def test_the_device_gauge_reads_what_the_particles_arrays_give():
+    """`measure` (three numbers a slice of the slots, on the device) against `measure_on_host`
+    (every particle read to the host, numpy), mid-collapse at a/d = 12 (step 120: the front
+    about 2 a out, the water moving)."""
+    from helpers import stepped
+
+    db = scene.load("dam_break").module
+    with stepped("dam_break", 120) as sim:
+        tank = sim.layout.extra["tank"]
+        lx, ly, lz = tank
+        a = sim.layout.extra["a"]
+        # the real tank (no water behind a face), then tanks cut short so that water lies behind
+        # their far face, their side face, and their top (the side faces count below it only)
+        for cut in (tank, (1.5 * a, ly, lz), (lx, 0.5 * ly, lz), (0.5 * a, ly, a)):
+            sim.layout.extra["tank"] = cut
+            dev, host = db.measure(sim), db.measure_on_host(sim)
+            # the front is a maximum and the count an integer: no round-off, so equal
+            assert dev["front"] == host["front"] and dev["outside"] == host["outside"], (cut, dev, host)
+            # the energy is a sum over ~1,700 water particles in another order: round-off only
+            assert dev["kinetic_energy"] == pytest.approx(host["kinetic_energy"], rel=1e-12)
+            if cut != tank:
+                assert dev["outside"] > 0  # the cut tank has water behind the face it moved
+        sim.layout.extra["tank"] = tank
+        assert db.measure(sim)["outside"] == 0
+        assert db.measure(sim)["Z"] > 1.5  # the front has left the column: a real reading
