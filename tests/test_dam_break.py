@@ -44,6 +44,11 @@ def test_output_folder_is_complete(ci_run):
         assert key in meta
     assert meta["status"] == "finished"
     assert meta["config"]["numerics"]["spacing"] == pytest.approx(cfg.numerics.spacing)
+    # the wall time's parts are timed apart (none inside another), so what is left is not negative;
+    # each part that ran took time (a part left at 0 would be a block the clock does not wrap)
+    split = meta["wall_split_s"]
+    assert split["other"] >= 0 and sum(split.values()) == pytest.approx(meta["wall_s"], rel=1e-9)
+    assert min(split[k] for k in ("start", "first_step", "steps", "series", "output")) > 0, split
     # one frame at t = 0 and one per output interval
     frames = sorted((out / "particles").glob("*.vtu"))
     assert len(frames) == int(cfg.run.t_end / cfg.output.interval + 1e-9) + 1

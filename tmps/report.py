@@ -58,6 +58,16 @@ def snapshots(root: Path, meta: dict, size=(960, 540)) -> list[str]:
     return lines
 
 
+def wall_split_line(meta: dict) -> list[str]:
+    """Where the wall time went (run.json's ``wall_split_s``; none in runs before 2026-12-22)."""
+    split = meta.get("wall_split_s")
+    if not split:
+        return []
+    names = {"start": "start", "first_step": "first step (kernels loaded)", "steps": "the other steps",
+             "series": "series", "output": "frames and checkpoints", "other": "other"}
+    return ["- wall time: " + ", ".join(f"{names.get(k, k)} {v:.1f} s" for k, v in split.items())]
+
+
 def make_report(run_dir) -> Path:
     from . import scene as scene_mod
 
@@ -76,7 +86,8 @@ def make_report(run_dir) -> Path:
              f"{meta.get('wall_s', 0):.1f} s wall, {meta['particles']['total']} particles "
              f"({meta['particles']['fluid']} fluid), arch {meta['arch']}, {meta['precision']}",
              f"- spacing d = {meta['config']['numerics']['spacing']:.5g} m, PPE source "
-             f"{meta['config']['numerics']['source']}, mean CG {meta.get('cg_iterations_mean', 0):.1f} it", ""]
+             f"{meta['config']['numerics']['source']}, mean CG {meta.get('cg_iterations_mean', 0):.1f} it",
+             *wall_split_line(meta), ""]
     summary = meta.get("summary", {})
     if summary:
         lines += ["| result | value |", "|---|---|"]

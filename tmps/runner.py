@@ -18,6 +18,7 @@ instead of 306 for the lean set, and 1.06x its wall time stepped in turn, at
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -89,6 +90,30 @@ def next_time(due: float, interval: float, t: float, eps: float) -> float:
     return due
 
 
+class _Clock:
+    """Where a run's wall time goes: ``with clock("series"): ...`` adds that block's seconds to
+    ``series``. The parts: ``start`` (the simulation built, a checkpoint restored), ``first_step``
+    (its kernels loaded or compiled, as well as stepped), ``steps`` (the others), ``series`` (the
+    scene's measurements), ``output`` (frames, bed files, checkpoints)."""
+
+    PARTS = ("start", "first_step", "steps", "series", "output")
+
+    def __init__(self):
+        self.s = dict.fromkeys(self.PARTS, 0.0)
+
+    @contextlib.contextmanager
+    def __call__(self, part: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.s[part] += time.perf_counter() - t0
+
+    def split(self, wall: float) -> dict:
+        """The parts and ``other`` (the loop's own time, the progress bar, run.json), in seconds."""
+        return {**self.s, "other": wall - sum(self.s.values())}
+
+
 def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dict:
     """Run ``scene`` with ``cfg`` into ``out_dir`` (or continue it); returns the run.json contents."""
     out = OutputDir(out_dir)
@@ -101,8 +126,9 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         "gravity": list(cfg.physics.gravity), "command": " ".join(sys.argv),
         "render": _render_hints(scene, cfg),
     }
-    wall0 = time.perf_counter()
-    sim = Simulation(cfg, layout)
+    wall0, clock = time.perf_counter(), _Clock()
+    with clock("start"):
+        sim = Simulation(cfg, layout)
     info["particles"] = {"total": sim.particles.n, "fluid": sim.fluid_count}
     t_end, out_cfg, ck_cfg = cfg.run.t_end, cfg.output, cfg.checkpoint
     bed_formats = tuple(f.strip() for f in out_cfg.bed_meshes.split(",") if f.strip())
@@ -113,8 +139,9 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         path = ckpt.latest(out.root)
         if path is None:
             raise TmpsError(f"--resume {out.root}: no checkpoint in {ckpt.folder(out.root)}")
-        state = ckpt.load(path)
-        sim.restore(state)
+        with clock("start"):
+            state = ckpt.load(path)
+            sim.restore(state)
         book = {k: state["meta"][k] for k in book}
         out.rewind(book["frames"], sim.t + eps)
         info["resumed_from"] = str(path)
@@ -124,46 +151,54 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
 
     def save():
         nonlocal last_ckpt_wall
-        book["frames"] = list(out.frames)
-        info["last_checkpoint"] = str(ckpt.save(out.root, sim, book, ck_cfg.keep))
+        with clock("output"):
+            out.flush_series()
+            book["frames"] = list(out.frames)
+            info["last_checkpoint"] = str(ckpt.save(out.root, sim, book, ck_cfg.keep))
         last_ckpt_wall = time.perf_counter()
+
+    def measure():
+        with clock("series"):
+            out.add_row(scene.measure(sim))
+
+    def frame():
+        with clock("output"):
+            out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats, out_cfg.vtu)
+            out.flush_series()
 
     try:
         with _Signals() as signals:
             if not resume:
-                out.add_row(scene.measure(sim))
-                out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats, out_cfg.vtu)
-                out.flush_series()
+                measure()
+                frame()
                 save()                                    # a failure before the first interval can resume too
             out.write_run_json(info)
             while sim.t < t_end - eps and not (cfg.run.max_steps and sim.step >= cfg.run.max_steps):
                 land(sim, t_end)                      # the last steps land on t_end
-                step = sim.advance()
+                with clock("first_step" if sim.step == steps0 else "steps"):
+                    step = sim.advance()
                 cg_total += step["cg_iterations"]
                 if bar is not None:
                     bar.update(step["dt"])
                     rate = (sim.step - steps0) / (time.perf_counter() - wall0)
                     bar.set_postfix(steps=sim.step, steps_s=f"{rate:.1f}", cg=step["cg_iterations"])
                 if sim.t >= book["next_series"] - eps:  # the first step at or past a sample time
-                    out.add_row(scene.measure(sim))
+                    measure()
                     book["next_series"] = next_time(book["next_series"], out_cfg.series_interval, sim.t, eps)
                 if sim.t >= book["next_frame"] - eps:
-                    out.write_frame(sim.particles, sim.t, sim.bodies, sim.bed, bed_formats, out_cfg.vtu)
-                    out.flush_series()
+                    frame()
                     book["next_frame"] = next_time(book["next_frame"], out_cfg.interval, sim.t, eps)
                 if sim.t >= book["next_ckpt"] - eps or time.perf_counter() - last_ckpt_wall > ck_cfg.wall_interval:
-                    out.flush_series()
                     book["next_ckpt"] = next_time(book["next_ckpt"], ck_cfg.interval, sim.t, eps)
                     save()
                 if signals.caught:
-                    out.flush_series()
                     save()
                     raise Interrupted(f"{signals.caught} at step {sim.step}, t = {sim.t:.6g} s; "
                                       f"checkpoint written, continue with: tmps run --resume {out.root}")
-            out.flush_series()
             save()
             if sim.bed is not None:
-                out.write_bed(sim.bed, sim.t, "final")
+                with clock("output"):
+                    out.write_bed(sim.bed, sim.t, "final")
             status = "finished"
     except StabilityError as err:
         status = "failed"
@@ -181,7 +216,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         info.update(status=status, wall_s=wall, steps=sim.step, steps_this_process=done, t=sim.t,
                     cg_iterations_mean=cg_total / max(1, done),
                     neighbour_builds_per_step=(sim.neighbors.builds - builds0) / max(1, done),
-                    particle_steps_per_s=sim.particles.n * done / max(wall, 1e-9))
+                    particle_steps_per_s=sim.particles.n * done / max(wall, 1e-9), wall_split_s=clock.split(wall))
         if sim.bed is not None:
             info["bed"] = bed_summary(sim.bed.to_numpy(), sim.derived.d)
         if status == "finished":
