@@ -749,7 +749,8 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, lean: courant 0.4, re_lap 2.1, cg_compression 1e-5", {"numerics": _LEAN}),
                  ("d 10 mm, lean at courant 0.5", {"numerics": {**_LEAN, "courant": 0.5}}),
                  # the gradient's pair term uncapped (the paper's kernel): stopped at step 31 (2026-12-18),
-                 # a pair at 0.10 d in the side gap throwing a particle through the wall
+                 # a pair at 0.10 d in the side gap throwing a particle through the wall; runs through since
+                 # the pressure limit (2026-12-22: 258 steps, 12.8 %), and still stops without it
                  ("d 10 mm, lean at courant 0.5, gradient_floor 0 (uncapped)",
                   {"numerics": {**_LEAN, "courant": 0.5, "gradient_floor": 0.0}}),
                  ("d 10 mm, lean at cg_compression 3e-5", {"numerics": {**_LEAN, "cg_compression": 3e-5}}),
