@@ -27,6 +27,7 @@ from tmps import geometry
 from tmps.config import param
 from tmps.data import koshizuka_oka_front, martin_moyce_front
 from tmps.errors import ConfigError
+from tmps.mps.operators import FLUID, f64x3
 from tmps.simulation import Layout
 from tmps.state import Kind
 
@@ -104,10 +105,9 @@ def front(x: np.ndarray, d: float) -> float:
 
 
 #: the gauge's sums run over this many fixed slices of the particle slots, each summed in order by
-#: one thread, and the slices are added on the host in order: the same bits on any thread count
+#: one thread; the slices are fixed by the slots, not the threads, so their sum on the host (numpy)
+#: is the same bits on any thread count
 GAUGE_SLICES = 256
-f64x3 = ti.types.vector(3, ti.f64)
-FLUID = int(Kind.FLUID)
 
 
 @ti.kernel
@@ -146,10 +146,7 @@ def measure(sim) -> dict:
     # the wall guard puts particles exactly on a face: allow round-off, nothing more
     _gauge(p.n, p.dyn, p.info, 1.5 * d, 1e-6 * d, f64x3(*sim.layout.extra["tank"]), out)
     far = out[:, 0].max()
-    vv = 0.0
-    for s in out[:, 1]:  # in order: the same bits on any thread count
-        vv += s
-    return _row(sim, float(far + 0.5 * d) if far > -1e299 else 0.0, vv, int(out[:, 2].sum()))
+    return _row(sim, float(far + 0.5 * d) if far > -1e299 else 0.0, float(out[:, 1].sum()), int(out[:, 2].sum()))
 
 
 def measure_on_host(sim) -> dict:
