@@ -27,9 +27,9 @@ from tmps import geometry
 from tmps.config import param
 from tmps.data import koshizuka_oka_front, martin_moyce_front
 from tmps.errors import ConfigError
-from tmps.mps.operators import FLUID, f64x3
+from tmps.mps.operators import FLUID
 from tmps.simulation import Layout
-from tmps.state import Kind
+from tmps.state import Kind, f64x3
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,7 @@ import taichi as ti
 
 from .scan import block_count, exclusive_scan
 from .lanes import spread
-from .state import Kind, reorder
+from .state import Kind, f64x3, reorder
 
 DUMMY = int(Kind.DUMMY)
 WALL = int(Kind.WALL)
@@ -56,7 +56,6 @@ FLUID = int(Kind.FLUID)
 SOLID = int(Kind.SOLID)
 
 ivec3 = ti.types.vector(3, ti.i32)
-f64x3 = ti.types.vector(3, ti.f64)  # host constants travel as f64, cast inside
 
 
 class GridSpec:

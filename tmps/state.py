@@ -36,6 +36,11 @@ from . import hostio
 from .scan import block_count, exclusive_scan
 
 
+#: host constants (a tank's size, gravity, a grid origin) travel into kernels as f64 whatever the
+#: particles' precision, and are cast inside
+f64x3 = ti.types.vector(3, ti.f64)
+
+
 class Kind(IntEnum):
     """Particle kinds, as written to the ``kind`` point array of the VTU files."""
 

@@ -11,9 +11,8 @@ from . import bodies as rigid
 from . import inflow as flow
 from .errors import StabilityError
 from .mps import operators as ops
-from .state import Kind
+from .state import Kind, f64x3
 
-f64x3 = ti.types.vector(3, ti.f64)
 
 
 def _marker(timers: dict | None):

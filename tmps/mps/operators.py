@@ -28,14 +28,13 @@ import taichi as ti
 
 from ..config import WALL_GUARD_REACH
 from ..lanes import spread
-from ..state import Kind
+from ..state import Kind, f64x3
 
 FLUID = int(Kind.FLUID)
 WALL = int(Kind.WALL)
 DUMMY = int(Kind.DUMMY)
 SOLID = int(Kind.SOLID)
 
-f64x3 = ti.types.vector(3, ti.f64)  # host constants travel as f64, cast inside
 
 
 @ti.func

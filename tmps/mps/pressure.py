@@ -59,12 +59,11 @@ import taichi as ti
 from .. import backend
 from ..scan import block_count, exclusive_scan
 from ..lanes import spread
-from ..state import Kind, place_soa
+from ..state import Kind, f64x3, place_soa
 from .operators import in_solve, relative_density
 
 SOLID = int(Kind.SOLID)
 
-f64x3 = ti.types.vector(3, ti.f64)
 CGScalars = ti.types.struct(rz=ti.f64, rr=ti.f64, tol2=ti.f64, alpha=ti.f64, beta=ti.f64,
                             iterations=ti.i32, done=ti.i32)
 
