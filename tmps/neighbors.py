@@ -235,10 +235,9 @@ def _row_columns(i, xi, ci, dyn, cells, dims, reach: ti.template(), pad, base, w
     Searching only the cells the sphere reaches (a column skipped when its xy distance from the
     particle is past the radius, else its z cells cut to the sphere's chord: 67 % of the 125
     cells' candidates on average at reach 2, the same rows) was tried and measured by hand
-    (2026-12-22, one run each in sequence, the fastest 10 mm peer setting's 196 builds, Taichi's kernel
-    profiler): the pair
-    kernel 48.8 ms a build against 34.4 ms, so the candidates' distance tests are not what it
-    waits on, and the cut was not taken."""
+    (2026-12-22, one run each in sequence, the fastest 10 mm peer setting's 196 builds, Taichi's
+    kernel profiler): the pair kernel 48.8 ms a build against 34.4 ms, so the candidates'
+    distance tests are not what it waits on, and the cut was not taken."""
     m = 0
     mn = 0
     z0 = ti.max(ci[2] - reach, 0)
