@@ -14,7 +14,6 @@ from .mps import operators as ops
 from .state import Kind, f64x3
 
 
-
 def _marker(timers: dict | None):
     """``mark(name)`` adds the time since the previous mark to ``timers[name]`` (synchronising
     the device first); a no-op without ``timers``, so the hot path pays nothing."""

@@ -36,7 +36,6 @@ DUMMY = int(Kind.DUMMY)
 SOLID = int(Kind.SOLID)
 
 
-
 @ti.func
 def weight_sq(r2, re):
     """Eq. (5), w = re/r - 1 for 0 < r < re, else 0, from the squared distance r2 = r^2: the
