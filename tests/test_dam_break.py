@@ -45,6 +45,7 @@ def test_output_folder_is_complete(ci_run):
     assert meta["status"] == "finished"
     assert meta["config"]["numerics"]["spacing"] == pytest.approx(cfg.numerics.spacing)
     # the wall time's parts are timed apart (none inside another), so what is left is not negative;
+    # run.json's wall_s and its split come from one clock reading (the sum ties the two fields);
     # each part that ran took time (a part left at 0 would be a block the clock does not wrap)
     split = meta["wall_split_s"]
     assert split["other"] >= 0 and sum(split.values()) == pytest.approx(meta["wall_s"], rel=1e-9)
