@@ -8,6 +8,7 @@ import pytest
 from tmps.mps import operators as ops
 from tmps.mps.reference import lattice_offsets, lattice_reference
 from tmps.neighbors import DenseGrid, GridSpec, NeighborList
+from tmps.state import Kind
 
 from helpers import lattice_block, particles_from
 
@@ -81,7 +82,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     surface = p.surface.to_numpy()[: p.n]
     p.nd.fill(-1.0)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, lap_coef,
-                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re * d, n0, 0.97, 0.0, p.nd, p.surface)
+                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re * d, n0, 0.97, 0.0, p.nd, p.surface, False)
     lap = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(lap[interior, 0], 6.0, rtol=1e-9)
     # the number density taken in the same pass (the mixed source's) is number_density's, surface
@@ -96,7 +97,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     x0 = p.to_numpy(("x",))["x"]
     g, dt = np.array([0.5, -1.0, -9.81]), 0.01
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
-                          False, re * d, n0, 0.97, 0.0, p.nd, p.surface)
+                          False, re * d, n0, 0.97, 0.0, p.nd, p.surface, False)
     b = p.to_numpy(("x", "v"))
     np.testing.assert_allclose(b["v"], v + dt * g, rtol=0, atol=1e-12 * np.abs(v).max())
     np.testing.assert_allclose(b["x"], x0 + dt * (v + dt * g), rtol=0, atol=1e-12)
@@ -106,7 +107,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     x1, v1 = b["x"], b["v"]
     p.nd.fill(-1.0)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
-                          True, re * d, n0, 0.97, 0.0, p.nd, p.surface)
+                          True, re * d, n0, 0.97, 0.0, p.nd, p.surface, False)
     nd_fused, surface_fused = p.nd.to_numpy()[: p.n].copy(), p.surface.to_numpy()[: p.n].copy()
     np.testing.assert_allclose(p.to_numpy(("v",))["v"], v1 + dt * g, rtol=0, atol=1e-12 * np.abs(v1).max())
     p.dyn.x.from_numpy(x1.astype(fdt))  # back to the start positions, where the fused pass took n
@@ -168,12 +169,50 @@ def test_fused_density_with_the_longer_laplacian_row():
     p.dyn.v.from_numpy(v.astype(a.dtype))
     p.nd.fill(-1.0)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re_lap * d, 6 / (n0_lap * lam * d * d),
-                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re_n * d, n0, 0.97, 0.0, p.nd, p.surface)
+                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re_n * d, n0, 0.97, 0.0, p.nd, p.surface, False)
     np.testing.assert_allclose(p.acc.to_numpy()[: p.n][interior, 0], 6.0, rtol=1e-9)
     # the same sums as number_density's over the same slots: a few ulps (see above)
     np.testing.assert_allclose(p.nd.to_numpy()[: p.n], nd, rtol=4e-16 * 8, atol=0)
     np.testing.assert_array_equal(p.surface.to_numpy()[: p.n], surface)
     assert 0 < surface.sum() < p.n
+    for obj in (nl, grid, p):
+        obj.destroy()
+
+
+@pytest.mark.parametrize("wall", sorted(ops.VISCOUS_WALLS))
+def test_viscous_wall_conditions_against_brute_force(wall):
+    # water sliding at a uniform 1 m/s over three wall layers at rest: the water's own pairs add
+    # nothing to the Laplacian of a uniform field, so its whole change in the explicit stage is
+    # the walls' -dt c sum_(walls j) w_ij under no_slip (the wall drags the rows within re of
+    # it) and exactly 0 under slip (walls left out of the sum). The no-slip sum, written out by
+    # pair in numpy, is the same terms in another order: 1e-12 of the largest change is round-off
+    re, d, m, dt, coef = 2.1, 0.01, 9, 1e-3, 50.0
+    x = lattice_block(m, d)
+    floor = x[:, 2] < x[:, 2].min() + 2.5 * d
+    kind = np.where(floor, Kind.WALL, Kind.FLUID).astype(np.int32)
+    v = np.where(floor[:, None], 0.0, np.array([1.0, 0.0, 0.0]))
+    p = particles_from(x, kind=kind, v=v)
+    spec = GridSpec(x.min(0) - 3 * d, x.max(0) + 3 * d, re * d * 1.01)
+    grid = DenseGrid(spec, len(x))
+    grid.bin(p)  # sorts the particles: compare by id
+    nl = NeighborList(len(x), 100 * len(x))
+    nl.build(grid, p, re * d * 1.01)
+    n0, _ = lattice_reference(re)
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, coef,
+                          ops.f64x3(0.0, 0.0, 0.0), dt, p.acc, False, re * d, n0, 0.97, 0.0, p.nd, p.surface,
+                          ops.VISCOUS_WALLS[wall])
+    a = p.to_numpy(("id", "v"))
+    got = np.empty((len(x), 3))
+    got[a["id"]] = a["v"]
+    r2 = np.sum((x[None, :, :] - x[:, None, :]) ** 2, axis=2)
+    near = (r2 > 0) & (r2 < (re * d) ** 2)
+    w = np.where(near & floor[None, :], re * d / np.sqrt(np.where(near, r2, 1.0)) - 1.0, 0.0)
+    want = v.copy()
+    if wall == "no_slip":
+        want[~floor, 0] -= dt * coef * w[~floor].sum(1)
+    dragged = ~floor & (want[:, 0] < 1.0)
+    assert (dragged.sum() == 2 * m * m) == (wall == "no_slip")  # the two rows within 2.1 d of the top wall layer
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     for obj in (nl, grid, p):
         obj.destroy()
 

@@ -808,6 +808,15 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                   "no pressure limit",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1,
                                 "pressure_number": 0.0}, "fluid": {"viscosity": 0.0}}),
+                 # the viscosity SPlisHSPlasH's own dam break runs with (DamBreakModel.json: its "Standard"
+                 # viscosity, 2 (D + 2) nu sum_j V_j (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) grad W_ij, at nu =
+                 # 0.01 m^2/s, with no boundary viscosity): the same kinematic nu, and the walls left out of
+                 # the viscous sum. The viscous limit (0.1 d^2 / nu = 1 ms) sets the step (README "Speed",
+                 # "The peer's viscosity")
+                 ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, surface_count 0.8, gamma 0.1, "
+                  "SPlisHSPlasH's dam-break viscosity (nu 0.01, slip walls)",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
+                   "fluid": {"viscosity": 0.01}, "physics": {"viscous_wall": "slip"}}),
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), gamma 0.1",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.0}}),

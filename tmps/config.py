@@ -40,6 +40,10 @@ class Fluid:
 class Physics:
     gravity: tuple = param((0.0, 0.0, -9.81), "m/s^2", -100.0, 100.0,
                            doc="gravity vector (any direction: the channel tilts it)")
+    viscous_wall: str = param("no_slip", choices=("no_slip", "slip"),
+                              doc="the walls in the viscous term: no_slip (their velocity enters the Laplacian, "
+                              "K&O) or slip (left out of it: no wall shear, as SPlisHSPlasH with no boundary "
+                              "viscosity)")
 
 
 @dataclass(frozen=True)

@@ -48,8 +48,8 @@ def advance(sim, timers: dict | None = None) -> dict:
     mark("neighbours")
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, d.re_lap,
                           nu * d.lap_coef, g, dt, p.acc, mixed, d.re_n, d.n0,
-                          num.surface_threshold, d.count_min,
-                          p.nd, p.surface)                           # u* = u + dt(nu lap u + g); x* += dt u*; n^k (mixed)
+                          num.surface_threshold, d.count_min, p.nd, p.surface,
+                          ops.VISCOUS_WALLS[sim.cfg.physics.viscous_wall])  # u* = u + dt(nu lap u + g); x* += dt u*; n^k
     mark("explicit")
     if num.collision_distance > 0:
         sim.refresh_neighbors(near_reach=num.collision_distance * d.d)  # at x*, for the collision's short radius only

@@ -99,15 +99,31 @@ def _surface_flag(kind, nd_i, count_i, beta, n0, count_min):
     return ti.select(in_solve(kind) and low, 1, 0)
 
 
+#: physics.viscous_wall -> the ``slip`` switch of :func:`viscosity_gravity`
+VISCOUS_WALLS = {"no_slip": False, "slip": True}
+
+
+@ti.func
+def _in_laplacian(info, i, j, slip: ti.template()):
+    """j enters i's viscous Laplacian: in the solve, not i's own gravel, and not a wall under ``slip``."""
+    keep = in_solve(info[j].kind) and not same_body(info, i, j)
+    if ti.static(slip):
+        keep = keep and info[j].kind != WALL
+    return keep
+
+
 @ti.kernel
 def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
                       nb_end: ti.template(), nb_stop: ti.template(), nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
                       dt: float, acc: ti.template(), density: ti.template(), re_n: float, n0: float, beta: float,
-                      count_min: float, nd: ti.template(), surface: ti.template()):
+                      count_min: float, nd: ti.template(), surface: ti.template(), slip: ti.template()):
     """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid and solid).
 
     ``visc_coef`` = nu * 2 D0 / (n0 lambda). Wall velocities (zero) enter the
-    Laplacian, giving the no-slip wall of K&O. Pairs inside one gravel are
+    Laplacian, giving the no-slip wall of K&O; with ``slip`` (``physics.viscous_wall
+    = slip``) wall particles are left out of it, so a wall exerts no shear (the
+    viscous sum of SPlisHSPlasH's "Standard" viscosity with its default boundary
+    viscosity 0). Pairs inside one gravel are
     skipped: a rigid body has no internal strain, and the MPS pair terms are
     not central, so they would exert a spurious internal torque. With nu = 0
     (``fluid.viscosity = 0``) the stage is gravity only and reads no neighbours.
@@ -139,11 +155,11 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
                         w = weight_sq(r2, re_n)
                         s += w
                         c += ti.select(w > 0.0, 1, 0)
-                        if in_solve(info[j].kind) and not same_body(info, i, j):
+                        if _in_laplacian(info, i, j, slip):
                             lap += (dyn[j].v - vi) * weight_sq(r2, re_lap)
                 for k in range(k_far, nb_stop[i]):
                     j = nb_j[k]
-                    if in_solve(info[j].kind) and not same_body(info, i, j):
+                    if _in_laplacian(info, i, j, slip):
                         lap += (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
             elif ti.static(density):
                 s, c = _density_sum(dyn, nb_j, xi, nb_start[i], nb_end[i], re_n)
