@@ -817,6 +817,14 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                   "SPlisHSPlasH's dam-break viscosity (nu 0.01, slip walls)",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.01}, "physics": {"viscous_wall": "slip"}}),
+                 # the step past 1 ms at that viscosity: the viscous number alone at 0.15-0.25 stopped 3 of 6
+                 # perturbed runs on the Courant guard (water falling onto the pool at the back wall); with the
+                 # pressure limit at 0.3 all 6 ran through (docs/speed.md, "The peer's viscosity")
+                 ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, surface_count 0.8, gamma 0.1, "
+                  "SPlisHSPlasH's dam-break viscosity (nu 0.01, slip walls), viscous number 0.15, pressure number 0.3",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1,
+                                "viscous_number": 0.15, "pressure_number": 0.3},
+                   "fluid": {"viscosity": 0.01}, "physics": {"viscous_wall": "slip"}}),
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), gamma 0.1",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.0}}),
