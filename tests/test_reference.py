@@ -36,9 +36,10 @@ def test_reference_values_re21():
                                  + 8 * (2.1 / math.sqrt(3) - 1) * 3 + 6 * 0.05 * 4) / n0, rel=1e-12)
 
 
-def _rows(x, re, d, re_near=None):
-    """Particles at ``x``, sorted, and their rows within re (a near part within ``re_near``)."""
-    p = particles_from(x)
+def _rows(x, re, d, re_near=None, **load):
+    """Particles at ``x`` (``load``: their kind, v or p), sorted by cell, and their rows within re (a
+    near part within ``re_near``); the sort reorders them, so compare by id."""
+    p = particles_from(x, **load)
     spec = GridSpec(x.min(0) - 3 * d, x.max(0) + 3 * d, re * d * 1.01)
     grid = DenseGrid(spec, len(x))
     grid.bin(p)
@@ -191,12 +192,7 @@ def test_viscous_wall_conditions_against_brute_force(wall):
     floor = x[:, 2] < x[:, 2].min() + 2.5 * d
     kind = np.where(floor, Kind.WALL, Kind.FLUID).astype(np.int32)
     v = np.where(floor[:, None], 0.0, np.array([1.0, 0.0, 0.0]))
-    p = particles_from(x, kind=kind, v=v)
-    spec = GridSpec(x.min(0) - 3 * d, x.max(0) + 3 * d, re * d * 1.01)
-    grid = DenseGrid(spec, len(x))
-    grid.bin(p)  # sorts the particles: compare by id
-    nl = NeighborList(len(x), 100 * len(x))
-    nl.build(grid, p, re * d * 1.01)
+    p, grid, nl = _rows(x, re, d, kind=kind, v=v)
     n0, _ = lattice_reference(re)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, coef,
                           ops.f64x3(0.0, 0.0, 0.0), dt, p.acc, False, re * d, n0, 0.97, 0.0, p.nd, p.surface,
@@ -231,12 +227,7 @@ def test_pressure_gradient_matches_brute_force_off_lattice(form, floor):
     rng = np.random.default_rng(7)
     x = lattice_block(m, d) + rng.uniform(-0.2 * d, 0.2 * d, (m**3, 3))
     pres = 1000.0 * (x @ np.array([3.0, -2.0, 0.5])) + 200.0 * np.sin(x[:, 0] / (3 * d)) + 5000.0
-    p = particles_from(x, p=pres)
-    spec = GridSpec(x.min(0) - 3 * d, x.max(0) + 3 * d, re * d * 1.01)
-    grid = DenseGrid(spec, len(x))
-    grid.bin(p)  # sorts the particles: compare by id
-    nl = NeighborList(len(x), 100 * len(x))
-    nl.build(grid, p, re * d * 1.01)
+    p, grid, nl = _rows(x, re, d, p=pres)
     n0, _ = lattice_reference(re)
     ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0,
                           ops.GRADIENT_FORMS[form], p.acc, floor * d)
