@@ -1,16 +1,24 @@
 """MPS operators against exact lattice sums (eqs. 5-10)."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+from tmps.config import Numerics, Physics
 from tmps.mps import operators as ops
 from tmps.mps.reference import lattice_offsets, lattice_reference
 from tmps.neighbors import DenseGrid, GridSpec, NeighborList
 from tmps.state import Kind
 
 from helpers import lattice_block, particles_from
+
+
+def _choices(section, name):
+    """A config field's choices: the tests run every one, so a choice without its kernel switch
+    (``ops.VISCOUS_WALLS``, ``ops.GRADIENT_FORMS``) fails here, not in a run."""
+    return next(f.metadata["choices"] for f in dataclasses.fields(section) if f.name == name)
 
 
 def shell_sum_n0(re):
@@ -180,7 +188,7 @@ def test_fused_density_with_the_longer_laplacian_row():
         obj.destroy()
 
 
-@pytest.mark.parametrize("wall", sorted(ops.VISCOUS_WALLS))
+@pytest.mark.parametrize("wall", _choices(Physics, "viscous_wall"))
 def test_viscous_wall_conditions_against_brute_force(wall):
     # water sliding at a uniform 1 m/s over three wall layers at rest: the water's own pairs add
     # nothing to the Laplacian of a uniform field, so its whole change in the explicit stage is
@@ -214,7 +222,7 @@ def test_viscous_wall_conditions_against_brute_force(wall):
 
 
 @pytest.mark.parametrize("floor", [0.0, 0.7])
-@pytest.mark.parametrize("form", sorted(ops.GRADIENT_FORMS))
+@pytest.mark.parametrize("form", _choices(Numerics, "gradient"))
 def test_pressure_gradient_matches_brute_force_off_lattice(form, floor):
     # off the lattice (jittered by up to 0.2 d) the sum of r_ij / r^2 w_ij over a row is not
     # zero, so the one-pass pmin form, sum (p_j - p_i) q + (p_i - p^_i) sum q, is tested
