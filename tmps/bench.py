@@ -825,6 +825,13 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1,
                                 "viscous_number": 0.15, "pressure_number": 0.3},
                    "fluid": {"viscosity": 0.01}, "physics": {"viscous_wall": "slip"}}),
+                 # the viscosity scan's smallest front error (no-slip walls; 0, 1e-5, 1e-4, 3e-4, 1e-3 and 1e-2
+                 # m^2/s read 11.2, 11.5, 10.4, 8.0, 5.3 and 13.5 %): chosen from that scan, a tenth of
+                 # SPlisHSPlasH's dam-break viscosity; the viscous limit (10 ms) does not bind
+                 ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, surface_count 0.8, gamma 0.1, "
+                  "nu 1e-3 (the viscosity scan's best)",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
+                   "fluid": {"viscosity": 1e-3}}),
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), gamma 0.1",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.0}}),
@@ -1166,10 +1173,137 @@ def _interleave_channel(args, rows, preset: str) -> None:
     append(args.file, "Settings stepped in turn: the channel", lines, args.arch)
 
 
+#: SPlisHSPlasH's rows of ``tmps bench dfsph`` (:mod:`tmps.peers`): (label, viscosity m^2/s, step cap s)
+DFSPH_ROWS = [("SPlisHSPlasH DFSPH, its dam break's settings, dt <= 1 ms", 0.01, 1e-3),
+              ("SPlisHSPlasH DFSPH, its dam break's settings, dt <= 2 ms", 0.01, 2e-3)]
+#: the tmps rows run beside them unless ``--only`` names others: the fastest 10 mm setting inviscid,
+#: and at the viscosity scan's best
+DFSPH_TMPS = ["=d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), surface_count 0.8, gamma 0.1",
+              "nu 1e-3 (the viscosity scan's best)"]
+
+
+def _set_args(over: dict, prefix: str = "") -> list[str]:
+    """``--set section.key=value`` arguments for ``tmps run`` from a nested override dict."""
+    out = []
+    for k, v in over.items():
+        if isinstance(v, dict):
+            out += _set_args(v, f"{prefix}{k}.")
+        else:
+            out += ["--set", f"{prefix}{k}={v!r}" if isinstance(v, float) else f"{prefix}{k}={v}"]
+    return out
+
+
+def _run_tmps_child(label: str, over: dict, work: Path) -> dict:
+    """One whole ``tmps run dam_break --preset peer`` of a row in a child process (as a user runs it):
+    the child's wall time and its run.json."""
+    import subprocess
+
+    cmd = [sys.executable, "-m", "tmps.cli", "run", "dam_break", "--preset", "peer", *_set_args(over),
+           "--set", "output.vtu=false", "--no-progress", "--out", str(work)]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    run = work / "run.json"
+    if proc.returncode != 0 or not run.exists():
+        return {"label": label, "failed": (proc.stdout + proc.stderr).strip().splitlines()[-1][:120]}
+    import json
+
+    info = json.loads(run.read_text())
+    return {"label": label, "solver": "tmps", "steps": info["steps"], "wall_s": wall,
+            "stepping_s": info["wall_split_s"]["steps"], "t": info["t"], "summary": info["summary"]}
+
+
+def _dfsph_row(label: str, nu: float, dt_max: float, cfg, sc, work: Path) -> dict:
+    """One SPlisHSPlasH run (:func:`tmps.peers.run_dfsph`) and its front scored as tmps scores its own."""
+    from . import peers
+
+    try:
+        res = peers.run_dfsph(cfg, nu, dt_max, work)
+    except TmpsError as err:
+        return {"label": label, "failed": str(err).splitlines()[0][:120]}
+    a, g = cfg.scene.column_width, float(np.linalg.norm(cfg.physics.gravity))
+    t = np.r_[0.0, res["series"]["t"]]
+    z = np.r_[a, res["series"]["front"]]
+    T, Z = t * np.sqrt(2 * g / a), z / a
+    Tm, Zm = _martin_moyce()
+    lead, ratio = sc.module.front_lead(T, Z, Tm, Zm)
+    return {"label": label, "solver": "dfsph", "steps": res["steps"], "wall_s": res["wall_s"],
+            "stepping_s": res["stepping_s"], "t": res["t_end"], "vmax": res["vmax"],
+            "summary": {"front_rms_error_martin_moyce": sc.module.front_error(T, Z, Tm, Zm), "front_lead_T": lead,
+                        "front_speed_ratio": ratio}}
+
+
+def _martin_moyce():
+    from .data import martin_moyce_front
+
+    return martin_moyce_front()
+
+
+def bench_dfsph(args) -> None:
+    """SPlisHSPlasH's DFSPH (:data:`DFSPH_ROWS`) and tmps's rows (:data:`DFSPH_TMPS`, or those
+    ``--only`` names) on the peer tank, each a whole run in its own child process, taken in turn
+    ``--repeat`` times, so both solvers meet the same hour of the host. Needs ``pip install
+    pysplishsplash``; tmps's rows run as ``tmps run`` does (their kernels from the offline cache)."""
+    from . import peers, scene
+
+    peers.find_wheel()  # before any run: a clear error when it is missing
+    sc = scene.load("dam_break")
+    t_end = 0.05 if args.quick else None
+    cfg = sc.config("peer", [{"run": {"t_end": t_end}}] if t_end else None)
+    ours = select(TRADEOFF_PEER, args.only or DFSPH_TMPS, "peer tradeoff")
+    if t_end:
+        ours = [(label, {**over, "run": {"t_end": t_end}}) for label, over in ours]
+    if args.repeat < 1:
+        raise TmpsError(f"tmps bench dfsph: --repeat {args.repeat}: allowed 1 or more rounds")
+    turn = []  # ours and SPlisHSPlasH's alternating, so neither solver takes a stretch of the hour alone
+    for i in range(max(len(ours), len(DFSPH_ROWS))):
+        turn += [("tmps", ours[i])] if i < len(ours) else []
+        turn += [("dfsph", DFSPH_ROWS[i])] if i < len(DFSPH_ROWS) else []
+    res = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(args.repeat):
+            for i, (who, row) in enumerate(turn):
+                print(f"dfsph bench: round {k + 1}/{args.repeat}, {who}: {row[0]}", file=sys.stderr, flush=True)
+                work = Path(tmp) / f"{who}_{k}_{i}"
+                res.append(_run_tmps_child(*row, work) if who == "tmps" else _dfsph_row(*row, cfg, sc, work))
+    cols = ["solver, setting", "steps", "process wall s", "sim s per wall h (process)", "stepping s",
+            "sim s per wall h (stepping)", "front RMS err vs M&M", "lead in T", "surge speed ratio"]
+    lines = [f"The peer tank (`dam_break --preset peer`, 54,000 water particles) to t = {cfg.run.t_end:g} s. Each row "
+             "a whole run in a child process (tmps: `tmps run`, f64, kernels from the offline cache, no particle "
+             "files; SPlisHSPlasH: `pysplishsplash` "
+             f"{_version('pysplishsplash')}, {os.environ.get('OMP_NUM_THREADS', '2')} OpenMP threads), the rows taken "
+             f"in turn, {args.repeat} rounds. Process wall: the child from start to exit (imports, scene build, "
+             "compilation or kernel loading, every step); stepping: the steps after the first. SPlisHSPlasH's "
+             "scene: its DamBreakModel.json settings on the issue's tank, with Akinci boundary particles and the "
+             "step capped (its volume maps and 5 ms cap blew up at this radius; `tmps/peers.py`). Its front is "
+             "scored as tmps's (the farthest water within 1.5 d of the floor, plus d/2, tmps's frame).", "",
+             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in res:
+        if "failed" in r:
+            lines.append(f"| {r['label']} | failed: {r['failed'].replace('|', '/')} " + "|" * (len(cols) - 1))
+            continue
+        s = r["summary"]
+        lines.append("| " + " | ".join([
+            r["label"], str(r["steps"]), f"{r['wall_s']:.1f}", f"{r['t'] / r['wall_s'] * 3600:.3g}",
+            f"{r['stepping_s']:.1f}", f"{r['t'] / r['stepping_s'] * 3600:.3g}",
+            f"{100 * s['front_rms_error_martin_moyce']:.1f} %", f"{s['front_lead_T']:+.3f}",
+            f"{s['front_speed_ratio']:.3f}"]) + " |")
+    append(args.file, "The peer on this host: SPlisHSPlasH's DFSPH in turn with tmps", lines, args.arch)
+
+
+def _version(pkg: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(pkg)
+    except PackageNotFoundError:
+        return "(not installed)"
+
+
 def main(args) -> int:
     what = args.what
-    if getattr(args, "only", None) and what not in ("tradeoff", "ppe", "interleave"):
-        raise TmpsError(f"--only selects rows of `tmps bench tradeoff`, `ppe` or `interleave`, not of {what}")
+    if getattr(args, "only", None) and what not in ("tradeoff", "ppe", "interleave", "dfsph"):
+        raise TmpsError(f"--only selects rows of `tmps bench tradeoff`, `ppe`, `interleave` or `dfsph`, not of {what}")
     if what == "device":  # the prepared GPU check: agreement, then speed, then the channel and the paper preset
         if args.precision != "f64":  # one process, one ti.init: the channel and its projection run in f64
             raise TmpsError(f"tmps bench device runs in f64 (the channel bench is f64); drop --precision "
@@ -1201,4 +1335,6 @@ def main(args) -> int:
         bench_tradeoff(args)
     if what == "interleave":  # not in "all": it needs --only
         bench_interleave(args)
+    if what == "dfsph":  # not in "all": it needs pysplishsplash
+        bench_dfsph(args)
     return 0

@@ -178,7 +178,7 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
     p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "order", "columns", "channel", "tradeoff",
-                                    "interleave", "agree", "startup", "device", "all"),
+                                    "interleave", "dfsph", "agree", "startup", "device", "all"),
                    help="which benchmark")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")
@@ -188,7 +188,9 @@ def parser() -> argparse.ArgumentParser:
                    "docs/speed_vs_error.png, or runs/bench/speed_vs_error.png with --only)")
     p.add_argument("--only", action="append", default=[], metavar="TEXT",
                    help="tradeoff, ppe, interleave: only the rows whose label holds TEXT (case-insensitive; repeatable; "
-                        "=TEXT: the label is TEXT; tradeoff labels start 'dam break: ' or 'peer: ')")
+                        "=TEXT: the label is TEXT; tradeoff labels start 'dam break: ' or 'peer: '; dfsph: the "
+                        "peer rows of tradeoff to run beside SPlisHSPlasH)")
+    p.add_argument("--repeat", type=int, default=2, help="dfsph: rounds of the rows taken in turn (default 2)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("calibrate", help="calibrate a model parameter (results into BENCHMARKS.md)")

@@ -1,0 +1,83 @@
+"""``tmps bench dfsph``'s pieces that need no SPlisHSPlasH: the scene file it writes puts the peer's
+water where tmps's own column stands, its rows' ``--set`` arguments give the row's config, and a
+missing ``pysplishsplash`` stops with the install line (no Taichi kernels here)."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tmps import bench, peers, scene
+from tmps.cli import _overrides, parser
+from tmps.errors import TmpsError
+from tmps.state import Kind
+
+
+def _splishsplash_block(block: dict, d: float) -> np.ndarray:
+    """The positions SPlisHSPlasH's fluid block (denseMode 0) fills: a lattice of spacing d = 2 r
+    from ``start + d`` to ``end - d`` on each axis (its rule, read off its runs: the bounds
+    0 .. 0.31 m gave 0.01 .. 0.30 m, and -0.005 .. 0.305 m gave 0.005 .. 0.295 m, at r = 5 mm)."""
+    axes = [np.arange(lo + d, hi - d + 1e-9, d) for lo, hi in zip(block["start"], block["end"])]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def test_dfsph_scene_puts_the_water_where_tmps_does(tmp_path):
+    sc = scene.load("dam_break")
+    cfg = sc.config("peer")
+    d = cfg.numerics.spacing
+    layout = sc.build(cfg)
+    ours = layout.x[layout.kind == Kind.FLUID]
+    walls = layout.x[layout.kind == Kind.WALL]
+    s = peers.dfsph_scene(cfg, 0.01, 1e-3, tmp_path / "UnitBox.obj", tmp_path)
+    theirs = _splishsplash_block(s["FluidBlocks"][0], d)[:, [0, 2, 1]] - d / 2  # y up -> z up, frame shift
+    # the same particles at the same places (the peer case's 54,000), to round-off of the lattices
+    assert len(theirs) == len(ours) == 54000
+    order = lambda x: x[np.lexsort(np.floor(x / d + 1e-6).T)]  # noqa: E731  (cells of d: no ties)
+    assert np.abs(order(theirs) - order(ours)).max() < 1e-9
+    # the box's faces are tmps's first wall layer (its boundary particles lie on them): the box,
+    # centred on its translation, spans the layer's extent on every axis, lid aside (tmps's is open)
+    box = np.array(s["RigidBodies"][0]["scale"])[[0, 2, 1]]
+    centre = np.array(s["RigidBodies"][0]["translation"])[[0, 2, 1]] - d / 2
+    lo, hi = centre - box / 2, centre + box / 2
+    assert np.allclose(lo, walls.min(axis=0), atol=1e-9)
+    assert np.allclose(hi[:2], walls.max(axis=0)[:2], atol=1e-9)
+    assert hi[2] > ours[:, 2].max()
+    # gravity along -y, and the front read below 1.5 d of tmps's floor (2 d of the box's)
+    assert s["Configuration"]["gravitation"] == [0.0, -9.81, 0.0]
+    assert s["tmps"]["low"] == pytest.approx(2 * d)
+
+
+def test_dfsph_scene_rejects_a_bad_setting(tmp_path):
+    cfg = scene.load("dam_break").config("peer")
+    with pytest.raises(TmpsError, match=r"viscosity = -0.01 m\^2/s \(allowed >= 0\)"):
+        peers.dfsph_scene(cfg, -0.01, 1e-3, tmp_path / "b.obj", tmp_path)
+    with pytest.raises(TmpsError, match=r"dt_max = 0.0 s \(allowed > 0\)"):
+        peers.dfsph_scene(cfg, 0.01, 0.0, tmp_path / "b.obj", tmp_path)
+
+
+@pytest.mark.parametrize("label", [r[0] for r in bench.TRADEOFF_PEER])
+def test_set_args_give_the_rows_config(label):
+    """A row run as a child ``tmps run`` gets the config the bench's in-process rows get."""
+    over = dict(bench.TRADEOFF_PEER)[label]
+    sc = scene.load("dam_break")
+    args = parser().parse_args(["run", "dam_break", "--preset", "peer", *bench._set_args(over)])
+    assert sc.config("peer", _overrides(args)) == sc.config("peer", [over])
+
+
+def test_a_missing_wheel_names_the_install(monkeypatch):
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)
+    with pytest.raises(TmpsError, match="pip install pysplishsplash"):
+        peers.find_wheel()
+
+
+def test_child_env_preloads_the_wheels_gl_pair(tmp_path, monkeypatch):
+    """The wheel's own libGLdispatch and libGLX, and only those, go first in LD_PRELOAD."""
+    libs = tmp_path / "pysplishsplash.libs"
+    libs.mkdir()
+    for name in ("libGLdispatch-1.so.0.0.0", "libGLX-2.so.0.0.0", "libGLU-3.so.1", "libgomp-4.so.1"):
+        (libs / name).write_text("")
+    monkeypatch.setenv("LD_PRELOAD", "/usr/lib/other.so")
+    env = peers.child_env(Path(tmp_path))
+    assert env["LD_PRELOAD"].split(":") == [str(libs / "libGLdispatch-1.so.0.0.0"), str(libs / "libGLX-2.so.0.0.0"),
+                                            "/usr/lib/other.so"]
