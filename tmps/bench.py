@@ -1288,7 +1288,43 @@ def bench_dfsph(args) -> None:
             f"{r['stepping_s']:.1f}", f"{r['t'] / r['stepping_s'] * 3600:.3g}",
             f"{100 * s['front_rms_error_martin_moyce']:.1f} %", f"{s['front_lead_T']:+.3f}",
             f"{s['front_speed_ratio']:.3f}"]) + " |")
+    from .io.atomic import write_json
+
+    out = Path(args.plot or ("runs/bench/dfsph.png" if args.quick else "docs/dfsph_same_host.png"))
+    write_json(out.with_suffix(".json"), {"rows": res, "issue_peer": PEERS[0]})
+    plot_dfsph(res, out)
+    lines += ["", f"Error on x, rate on y: `{out}` (its numbers in `{out.with_suffix('.json')}`)."]
     append(args.file, "The peer on this host: SPlisHSPlasH's DFSPH in turn with tmps", lines, args.arch)
+
+
+def plot_dfsph(res: list, path) -> None:
+    """``tmps bench dfsph``'s rows, front error on x and simulated seconds per wall hour on y, one
+    point a run, with the issue's DFSPH figure (measured in another hour) drawn in."""
+    from .report import figure, save_figure
+
+    fig = figure(figsize=(7.5, 5.6))
+    ax = fig.add_subplot()
+    labels = list(dict.fromkeys(r["label"] for r in res))
+    for k, label in enumerate(labels):
+        runs = [r for r in res if r["label"] == label and "failed" not in r]
+        if not runs:
+            continue
+        dfsph = runs[0]["solver"] == "dfsph"
+        ax.plot([100 * r["summary"]["front_rms_error_martin_moyce"] for r in runs],
+                [r["t"] / r["wall_s"] * 3600 for r in runs], "s" if dfsph else "o", color=f"C{k}", ms=7,
+                label=("" if dfsph else "tmps, ") + label)
+    name, rate, err = PEERS[0]
+    ax.errorbar(100 * sum(err) / 2, rate, xerr=100 * (err[1] - err[0]) / 2, fmt="s", mfc="none", color="black",
+                ms=8, label=f"{name} in the speed issue's table (another hour, settings not given): {rate} sim s/h, "
+                            f"front {100 * err[0]:.0f}-{100 * err[1]:.0f} % ahead")
+    ax.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="simulated s per wall hour (whole process)",
+           title="peer tank (54,000 water particles, 0.4 s), 2 CPU threads:\nSPlisHSPlasH and tmps taken in turn")
+    ax.set_xlim(left=0)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=7, frameon=False)
+    fig.tight_layout()
+    save_figure(fig, path)
 
 
 def _version(pkg: str) -> str:

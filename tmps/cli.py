@@ -185,7 +185,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="shorter runs (for a smoke check)")
     p.add_argument("--precision", default="f64", choices=("f32", "f64"), help="speed, order, columns: precision of the run")
     p.add_argument("--plot", default=None, help="tradeoff: where the speed-against-error plot goes (default "
-                   "docs/speed_vs_error.png, or runs/bench/speed_vs_error.png with --only)")
+                   "docs/speed_vs_error.png, or runs/bench/speed_vs_error.png with --only); dfsph: its plot "
+                   "(default docs/dfsph_same_host.png, or runs/bench/dfsph.png with --quick)")
     p.add_argument("--only", action="append", default=[], metavar="TEXT",
                    help="tradeoff, ppe, interleave: only the rows whose label holds TEXT (case-insensitive; repeatable; "
                         "=TEXT: the label is TEXT; tradeoff labels start 'dam break: ' or 'peer: '; dfsph: the "
