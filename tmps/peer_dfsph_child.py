@@ -11,6 +11,7 @@ own mean time step and solver iterations are in its log.
 """
 
 import json
+import os
 import sys
 import time
 
@@ -63,8 +64,6 @@ def main(scene_path: str, out_path: str) -> None:
               "series": {"t": st["t"], "front": st["front"]}, "vmax": st["vmax"]}
     with open(out_path + ".tmp", "w") as f:
         json.dump(result, f)
-    import os
-
     os.replace(out_path + ".tmp", out_path)
 
 
