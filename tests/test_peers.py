@@ -81,3 +81,13 @@ def test_child_env_preloads_the_wheels_gl_pair(tmp_path, monkeypatch):
     env = peers.child_env(Path(tmp_path))
     assert env["LD_PRELOAD"].split(":") == [str(libs / "libGLdispatch-1.so.0.0.0"), str(libs / "libGLX-2.so.0.0.0"),
                                             "/usr/lib/other.so"]
+
+
+def test_the_bench_refuses_no_rounds(capsys, tmp_path):
+    """``--repeat 0`` stops with the allowed range before anything runs (nothing is appended)."""
+    from tmps import cli
+
+    out = tmp_path / "B.md"
+    assert cli.main(["bench", "dfsph", "--repeat", "0", "--file", str(out)]) == 2
+    assert "--repeat 0: allowed 1 or more rounds" in capsys.readouterr().err
+    assert not out.exists()

@@ -1216,6 +1216,7 @@ def _run_tmps_child(label: str, over: dict, work: Path) -> dict:
 def _dfsph_row(label: str, nu: float, dt_max: float, cfg, sc, work: Path) -> dict:
     """One SPlisHSPlasH run (:func:`tmps.peers.run_dfsph`) and its front scored as tmps scores its own."""
     from . import peers
+    from .data import martin_moyce_front
 
     try:
         res = peers.run_dfsph(cfg, nu, dt_max, work)
@@ -1225,18 +1226,12 @@ def _dfsph_row(label: str, nu: float, dt_max: float, cfg, sc, work: Path) -> dic
     t = np.r_[0.0, res["series"]["t"]]
     z = np.r_[a, res["series"]["front"]]
     T, Z = t * np.sqrt(2 * g / a), z / a
-    Tm, Zm = _martin_moyce()
+    Tm, Zm = martin_moyce_front()
     lead, ratio = sc.module.front_lead(T, Z, Tm, Zm)
     return {"label": label, "solver": "dfsph", "steps": res["steps"], "wall_s": res["wall_s"],
             "stepping_s": res["stepping_s"], "t": res["t_end"], "vmax": res["vmax"],
             "summary": {"front_rms_error_martin_moyce": sc.module.front_error(T, Z, Tm, Zm), "front_lead_T": lead,
                         "front_speed_ratio": ratio}}
-
-
-def _martin_moyce():
-    from .data import martin_moyce_front
-
-    return martin_moyce_front()
 
 
 def bench_dfsph(args) -> None:
@@ -1246,6 +1241,8 @@ def bench_dfsph(args) -> None:
     pysplishsplash``; tmps's rows run as ``tmps run`` does (their kernels from the offline cache)."""
     from . import peers, scene
 
+    if args.repeat < 1:
+        raise TmpsError(f"tmps bench dfsph: --repeat {args.repeat}: allowed 1 or more rounds")
     peers.find_wheel()  # before any run: a clear error when it is missing
     sc = scene.load("dam_break")
     t_end = 0.05 if args.quick else None
@@ -1253,8 +1250,6 @@ def bench_dfsph(args) -> None:
     ours = select(TRADEOFF_PEER, args.only or DFSPH_TMPS, "peer tradeoff")
     if t_end:
         ours = [(label, {**over, "run": {"t_end": t_end}}) for label, over in ours]
-    if args.repeat < 1:
-        raise TmpsError(f"tmps bench dfsph: --repeat {args.repeat}: allowed 1 or more rounds")
     turn = []  # ours and SPlisHSPlasH's alternating, so neither solver takes a stretch of the hour alone
     for i in range(max(len(ours), len(DFSPH_ROWS))):
         turn += [("tmps", ours[i])] if i < len(ours) else []
