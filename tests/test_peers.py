@@ -91,3 +91,12 @@ def test_the_bench_refuses_no_rounds(capsys, tmp_path):
     assert cli.main(["bench", "dfsph", "--repeat", "0", "--file", str(out)]) == 2
     assert "--repeat 0: allowed 1 or more rounds" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_own_averages_read_splishsplashs_closing_lines():
+    """The averages SPlisHSPlasH prints at its end (a log as 2.19.0 writes it) and only those."""
+    log = ("Average time: SimStep: 115.527 ms\nAverage time: neighborhood_search: 50.0128 ms\n"
+           "Time sum: SimStep: 46000 ms\nAverage number: Time step size: 0.000999996\n"
+           "Average number: DFSPH - iterations: 7.66584\nAverage number: DFSPH - iterationsV: 1.10723\n")
+    assert peers.own_averages(log) == {"step_ms": 115.527, "neighbour_search_ms": 50.0128, "dt_mean_s": 0.000999996,
+                                       "density_iterations": 7.66584, "divergence_iterations": 1.10723}

@@ -1229,7 +1229,7 @@ def _dfsph_row(label: str, nu: float, dt_max: float, cfg, sc, work: Path) -> dic
     Tm, Zm = martin_moyce_front()
     lead, ratio = sc.module.front_lead(T, Z, Tm, Zm)
     return {"label": label, "solver": "dfsph", "steps": res["steps"], "wall_s": res["wall_s"],
-            "stepping_s": res["stepping_s"], "t": res["t_end"], "vmax": res["vmax"],
+            "stepping_s": res["stepping_s"], "t": res["t_end"], "vmax": res["vmax"], "own_log": res["own_log"],
             "summary": {"front_rms_error_martin_moyce": sc.module.front_error(T, Z, Tm, Zm), "front_lead_T": lead,
                         "front_speed_ratio": ratio}}
 
@@ -1288,7 +1288,8 @@ def bench_dfsph(args) -> None:
     out = Path(args.plot or ("runs/bench/dfsph.png" if args.quick else "docs/dfsph_same_host.png"))
     write_json(out.with_suffix(".json"), {"rows": res, "issue_peer": PEERS[0]})
     plot_dfsph(res, out)
-    lines += ["", f"Error on x, rate on y: `{out}` (its numbers in `{out.with_suffix('.json')}`)."]
+    lines += ["", f"Error on x, rate on y: `{out}` (its numbers in `{out.with_suffix('.json')}`, with SPlisHSPlasH's "
+              "own closing averages of each run: mean step, solver iterations, stage times)."]
     append(args.file, "The peer on this host: SPlisHSPlasH's DFSPH in turn with tmps", lines, args.arch)
 
 

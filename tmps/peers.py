@@ -124,5 +124,28 @@ def run_dfsph(cfg, viscosity: float, dt_max: float, work: Path) -> dict:
                         + (proc.stdout + proc.stderr)[-2000:])
     res = json.loads(out.read_text())
     res["wall_s"] = wall
-    res["log"] = proc.stdout[-4000:]
+    res["own_log"] = own_averages(proc.stdout + "\n" + proc.stderr)
     return res
+
+
+#: SPlisHSPlasH's closing averages kept from its log: (key, the log line's label)
+OWN_AVERAGES = (("dt_mean_s", "Average number: Time step size"),
+                ("density_iterations", "Average number: DFSPH - iterations"),
+                ("divergence_iterations", "Average number: DFSPH - iterationsV"),
+                ("step_ms", "Average time: SimStep"),
+                ("neighbour_search_ms", "Average time: neighborhood_search"),
+                ("pressure_solve_ms", "Average time: pressureSolve"),
+                ("divergence_solve_ms", "Average time: divergenceSolve"))
+
+
+def own_averages(log: str) -> dict:
+    """The averages SPlisHSPlasH prints at its end (:data:`OWN_AVERAGES`), those its log holds."""
+    out = {}
+    for line in log.splitlines():
+        for key, label in OWN_AVERAGES:
+            if line.startswith(label + ":"):
+                try:
+                    out[key] = float(line[len(label) + 1:].split()[0])
+                except (IndexError, ValueError):
+                    pass
+    return out
