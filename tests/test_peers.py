@@ -1,5 +1,5 @@
 """``tmps bench dfsph``'s pieces that need no SPlisHSPlasH: the scene file it writes puts the peer's
-water where tmps's own column stands, its rows' ``--set`` arguments give the row's config, and a
+water where tmps's own column stands, its rows' child arguments give the row's config, and a
 missing ``pysplishsplash`` stops with the install line (no Taichi kernels here)."""
 
 import importlib.util
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tmps import bench, peers, scene
+from tmps import bench, peers, runner, scene
 from tmps.cli import _overrides, parser
 from tmps.errors import TmpsError
 from tmps.state import Kind
@@ -57,12 +57,12 @@ def test_dfsph_scene_rejects_a_bad_setting(tmp_path):
 
 
 @pytest.mark.parametrize("label", [r[0] for r in bench.TRADEOFF_PEER])
-def test_set_args_give_the_rows_config(label):
+def test_child_args_give_the_rows_config(label):
     """A row run as a child ``tmps run`` gets the config the bench's in-process rows get."""
     over = dict(bench.TRADEOFF_PEER)[label]
     sc = scene.load("dam_break")
-    args = parser().parse_args(["run", "dam_break", "--preset", "peer", *bench._set_args(over)])
-    assert sc.config("peer", _overrides(args)) == sc.config("peer", [over])
+    args = parser().parse_args(runner.run_args("dam_break", "peer", "out", "cpu", over))
+    assert sc.config("peer", _overrides(args)) == sc.config("peer", [over, {"output": {"vtu": False}}])
 
 
 def test_a_missing_wheel_names_the_install(monkeypatch):

@@ -1182,41 +1182,23 @@ DFSPH_TMPS = ["=d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (invis
               "nu 1e-3 (the viscosity scan's best)"]
 
 
-def _set_args(over: dict, prefix: str = "") -> list[str]:
-    """``--set section.key=value`` arguments for ``tmps run`` from a nested override dict."""
-    out = []
-    for k, v in over.items():
-        if isinstance(v, dict):
-            out += _set_args(v, f"{prefix}{k}.")
-        else:
-            out += ["--set", f"{prefix}{k}={v!r}" if isinstance(v, float) else f"{prefix}{k}={v}"]
-    return out
-
-
 def _run_tmps_child(label: str, over: dict, work: Path) -> dict:
-    """One whole ``tmps run dam_break --preset peer`` of a row in a child process (as a user runs it):
-    the child's wall time and its run.json."""
-    import subprocess
+    """One whole ``tmps run dam_break --preset peer`` of a row in a child process (as a user runs it,
+    :func:`tmps.runner.run_apart`): the child's wall time and its run.json's figures."""
+    from .runner import run_apart
 
-    cmd = [sys.executable, "-m", "tmps.cli", "run", "dam_break", "--preset", "peer", *_set_args(over),
-           "--set", "output.vtu=false", "--no-progress", "--out", str(work)]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    run = work / "run.json"
-    if proc.returncode != 0 or not run.exists():
-        return {"label": label, "failed": (proc.stdout + proc.stderr).strip().splitlines()[-1][:120]}
-    import json
-
-    info = json.loads(run.read_text())
-    return {"label": label, "solver": "tmps", "steps": info["steps"], "wall_s": wall,
+    try:
+        info = run_apart("dam_break", "peer", work, "cpu", over)
+    except TmpsError as err:
+        return {"label": label, "failed": str(err).splitlines()[-1][:120]}
+    return {"label": label, "solver": "tmps", "steps": info["steps"], "wall_s": time.perf_counter() - t0,
             "stepping_s": info["wall_split_s"]["steps"], "t": info["t"], "summary": info["summary"]}
 
 
 def _dfsph_row(label: str, nu: float, dt_max: float, cfg, sc, work: Path) -> dict:
     """One SPlisHSPlasH run (:func:`tmps.peers.run_dfsph`) and its front scored as tmps scores its own."""
     from . import peers
-    from .data import martin_moyce_front
 
     try:
         res = peers.run_dfsph(cfg, nu, dt_max, work)
@@ -1225,13 +1207,10 @@ def _dfsph_row(label: str, nu: float, dt_max: float, cfg, sc, work: Path) -> dic
     a, g = cfg.scene.column_width, float(np.linalg.norm(cfg.physics.gravity))
     t = np.r_[0.0, res["series"]["t"]]
     z = np.r_[a, res["series"]["front"]]
-    T, Z = t * np.sqrt(2 * g / a), z / a
-    Tm, Zm = martin_moyce_front()
-    lead, ratio = sc.module.front_lead(T, Z, Tm, Zm)
+    series = {"T": t * np.sqrt(2 * g / a), "Z": z / a, "outside": np.zeros(len(t), int)}  # the scene's own series
     return {"label": label, "solver": "dfsph", "steps": res["steps"], "wall_s": res["wall_s"],
             "stepping_s": res["stepping_s"], "t": res["t_end"], "vmax": res["vmax"], "own_log": res["own_log"],
-            "summary": {"front_rms_error_martin_moyce": sc.module.front_error(T, Z, Tm, Zm), "front_lead_T": lead,
-                        "front_speed_ratio": ratio}}
+            "summary": sc.summarize(series, cfg, None)}
 
 
 def bench_dfsph(args) -> None:

@@ -81,7 +81,7 @@ def dfsph_scene(cfg, viscosity: float, dt_max: float, box_obj: Path, output_dir:
     conf = {"particleRadius": d / 2, "gravitation": [gx, gz, gy], "timeStepSize": dt_max,
             "cflMaxTimeStepSize": dt_max, "boundaryHandlingMethod": AKINCI_2012, "stopAt": cfg.run.t_end,
             "numberOfStepsPerRenderUpdate": 1, "enablePartioExport": False, "enableVTKExport": False,
-            **json.loads(json.dumps(DAMBREAK_MODEL))}
+            **DAMBREAK_MODEL}
     material = {"id": "Fluid", "density0": cfg.fluid.density,
                 "viscosityMethod": STANDARD_VISCOSITY if viscosity > 0 else 0,
                 "Standard viscosity": {"viscosity": viscosity}}

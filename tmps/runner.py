@@ -253,18 +253,25 @@ def _progress(total: float, enabled: bool, start: float = 0.0):
                 file=sys.stderr)
 
 
+def run_args(scene: str, preset: str, out, arch: str = "cpu", over: dict | None = None) -> list[str]:
+    """The ``tmps`` arguments of :func:`run_apart`'s child: ``over`` (overrides by section) as
+    ``--set section.key=value``, the precision as ``--precision``; no particle files."""
+    args = ["run", scene, "--preset", preset, "--out", str(out), "--no-progress", "--arch", arch,
+            "--set", "output.vtu=false"]
+    for section, values in (over or {}).items():
+        for k, v in values.items():
+            args += (["--precision", v] if (section, k) == ("numerics", "precision")
+                     else ["--set", f"{section}.{k}={v}"])
+    return args
+
+
 def run_apart(scene: str, preset: str, out, arch: str = "cpu", over: dict | None = None,
               threads: int | None = None, env: dict | None = None) -> dict:
     """``tmps run`` of ``scene`` in a process of its own (``ti.init`` is once per process: another
     precision, backend or thread count), into ``out``, with ``over`` (overrides by section, the
     precision included), ``env`` added to its environment; returns its run.json. A failed run raises
     with its last error line."""
-    cmd = [sys.executable, "-m", "tmps.cli", "run", scene, "--preset", preset, "--out", str(out), "--no-progress",
-           "--arch", arch, "--set", "output.vtu=false"]
-    for section, values in (over or {}).items():
-        for k, v in values.items():
-            cmd += (["--precision", v] if (section, k) == ("numerics", "precision")
-                    else ["--set", f"{section}.{k}={v}"])
+    cmd = [sys.executable, "-m", "tmps.cli", *run_args(scene, preset, out, arch, over)]
     env = dict(os.environ, **(env or {}), **({"TMPS_THREADS": str(threads)} if threads is not None else {}))
     done = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if done.returncode != 0:
