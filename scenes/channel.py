@@ -17,7 +17,7 @@ vertical side walls ``wall_height`` high.
 
 Inflow: a soluble moving wall at x = 0 fills the section up to the inflow
 depth (by default the Manning normal depth for ``manning_n``) and delivers Q
-exactly (:mod:`tmps.inflow`); the channel starts full, at that depth and
+exactly (:mod:`tmps.boundaries.inflow`); the channel starts full, at that depth and
 the inflow velocity. Outflow: water and gravel past ``length`` + 2 d (the
 bed runs on to ``length`` + 4 d, so nothing falls off an edge first), behind
 the moving wall, or over a side wall are deleted (at the next neighbour-list
@@ -41,15 +41,10 @@ against near the walls, wear, impulse and saltation (hop length and height)
 per class with its Shields number tau*.
 
 Run time on 2 CPU cores: ``ci`` (0.3 m wide, 1.5 m long, d = 2 cm, 23,616
-particles, 1 s) 73-84 s measured (139-244 s with the numerics before 2026-12-18); ``fine``
-(full width, 3 m, 94,815 particles, 2 s) 3331 s measured before the speed work, 1072 s for
-1.6 s on 2026-12-18 with the old numerics, 425 s for 1.32 s with today's (at the default
-abrasion.alpha its bed wears a pit 0.2-0.28 m deep by 1.3-1.5 s under the gravel's entry,
-which can leak or wear through the room below the bed: README, "Channel"); ``paper``
-(10.3 m, about 320,000 particles at the start: the paper says about 400,000;
-10 s) 0.74-0.82 s a step, 2.1-2.3 h projected (stepped in turn with the numerics before
-2026-12-18, which took 1.57-1.85 s: ``tmps bench interleave --only 'channel paper'``): meant for
-a GPU.
+particles, 1 s) 67-84 s; ``fine`` (full width, 3 m, 94,815 particles, 10 s) 42-47 min;
+``paper`` (10.3 m, about 320,000 particles at the start: the paper says about 400,000; 10 s)
+0.70 s a step, about 2 h projected (``tmps bench channel``): meant for a GPU. At the default
+abrasion.alpha the bed wears pits deeper than the layers below it (docs/channel.md).
 """
 
 import math
@@ -57,13 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tmps import geometry
-from tmps.config import param
-from tmps.errors import ConfigError
-from tmps.feeder import GravelFeeder
-from tmps.inflow import InflowSpec
-from tmps.simulation import Layout
-from tmps.state import Kind
+from tmps.api import (ConfigError, GravelFeeder, InflowSpec, Kind, Layout, bed_summary, figure, geometry, gravel,
+                      param, save_figure)
 
 CLASSES = (1, 8, 32, 81)
 LAYERS = 3  # one wall and two dummy layers, everywhere
@@ -107,29 +97,14 @@ def _g(slope: float, g: float = 9.81) -> list:
 
 
 # skin 0.4 d: the inflow and the feeder change the particle set every few steps, so the list is
-# rebuilt at those steps' start anyway; a skin of 2 C d lets that list serve x* too (the ci preset,
-# one run each: 1.32 builds a step and 122.6 s against 1.96 and 131.9 s at the 0.2 d default, the
-# same Q and depth). The outflow waits for a build (numerics.outflow_wait): stepped in turn to 0.5 s
-# (2026-12-18, by hand), 0.79 builds a step at 0.4 d, 1.88 at 0.3 d (0.76x), 0.78 at 0.6 d (0.89x:
-# longer rows); with the 2.1 d Laplacian (by hand, the same way) 0.3 / 0.5 / 0.6 d ran 0.80x / 0.87x /
-# 0.85x of 0.4 d (1.92 / 0.80 / 0.79 builds a step against 0.80). The compressibility is the global default's rate form, alpha
-# (p - p^n) / dt^2 at alpha = 1e-6 1/Pa = 1 / (rho c^2), c = 32 m/s, about 10x the flow's
-# 3-3.75 m/s (tmps/mps/pressure.py), which was this scene's own first: the ci preset, one run each,
-# 2026-12-18: 13.9 CG iterations a step against 36.0 at the textbook alpha = 1e-8 on the diagonal,
-# 158.7 against 193.0 s, Q 0.1659 against 0.1655 m^3/s, depth 0.174 against 0.175 m, centre wear
-# 4.5 against 4.6 mm
-# The 2.1 d Laplacian and no viscous term (since 2026-12-18; the 3.1 d Laplacian and water's
-# nu = 1e-6 before): at d = 2 cm the viscous term moves a velocity by nu dt / d^2 = 2.5e-6 of its
-# neighbours' difference a step, and the model resolves no turbulence, so it is left out; the short
-# Laplacian makes the PPE's rows a third as long. Stepped in turn with the old numerics (`tmps bench
-# interleave --only 'channel paper'`, BENCHMARKS.md) the paper preset steps 2.1-2.3x faster; the ci
-# preset to 1 s (one run each, by hand): Q 0.1660 / 0.1659 m^3/s, depth 0.173 / 0.174 m, velocity
-# 3.02 / 3.00 m/s (the old numerics second); the fine preset delivers the same impulse to the bed
-# per class and second (classes 1/8/32/81: 22/22/20/19 against 21-22/22-23/20-25/15-18 kg m/s a
-# second over its first 1.3-1.6 s) and the same wear shares; class 8 in more, weaker contacts
-# (README, "Channel"). The resting tank reads as closely at 2.1 d (`tmps bench ppe`, the rate form:
-# bottom / deep -0.09 / +1.08 % against +0.54 / +1.33 % at 3.1 d), and the
-# single gravel's restitution at alpha_res 0.55 (class 1, the calibration's) is 0.52 at either.
+# rebuilt at those steps' start anyway; a skin of 2 C d lets that list serve x* too (about 0.8
+# builds a step, where 0.2 d needs two). The compressibility is the global default's rate form,
+# alpha (p - p^n) / dt^2 at alpha = 1e-6 1/Pa = 1 / (rho c^2), c = 32 m/s, about 10x the flow's
+# 3-3.75 m/s (tmps/mps/pressure.py). The 2.1 d Laplacian and no viscous term: at d = 2 cm the
+# viscous term moves a velocity by nu dt / d^2 = 2.5e-6 of its neighbours' difference a step, and
+# the model resolves no turbulence, so it is left out; the short Laplacian makes the PPE's rows a
+# third as long (the paper preset steps about 2.2x faster than with 3.1 d and water's viscosity,
+# at the same discharge, depth, impulse per class and restitution: docs/channel.md).
 DEFAULTS = {"physics": {"gravity": _g(0.05)}, "fluid": {"viscosity": 0.0},
             "numerics": {"spacing": 0.02, "neighbor_skin": 0.4, "re_laplacian": 2.1},
             "output": {"interval": 0.05, "series_interval": 0.01}, "checkpoint": {"interval": 0.5}}
@@ -244,8 +219,6 @@ def build(cfg) -> Layout:
     if s.supply > 0:
         shares = dict(zip(CLASSES, (s.share1, s.share8, s.share32, s.share81)))
         shares = {c: v for c, v in shares.items() if v > 0}
-        from tmps import gravel
-
         half = {c: float(np.abs(gravel.class_offsets(c, d)).max()) for c in shares}
         feeder = GravelFeeder(rate=s.supply / 60.0, shares=shares, d=d, entry_x=s.entry_x,
                               y_points=W * (np.arange(5) + 1) / 6, z_of=lambda c: h + half[c] + d,
@@ -301,7 +274,6 @@ def finish(sim, layout) -> None:
     """The feeder's and the saltation tracker's books go into the summary."""
     layout.extra["feeder"] = sim.feeder.summary() if sim.feeder is not None else {}
     layout.extra["saltation"] = sim.saltation.per_class(sim.bodies) if sim.saltation is not None else {}
-    from tmps.abrasion import bed_summary
 
     if sim.bed is not None:
         b = sim.bed.to_numpy()
@@ -329,14 +301,12 @@ def summarize(series, cfg, layout) -> dict:
     g = float(np.linalg.norm(cfg.physics.gravity))
     area = s.width * h_meas + dip_area(s)
     u_star = math.sqrt(g * area / (s.width + 2 * h_meas) * s.slope) if h_meas > 0 else 0.0
-    from tmps.gravel import nominal_diameter
-
     classes = {}
     salt = layout.extra.get("saltation", {})
     fed = layout.extra.get("feeder", {})
     wear_cls = layout.extra.get("bed", {}).get("classes", {})
     for c in CLASSES:
-        D = nominal_diameter(c, d)
+        D = gravel.nominal_diameter(c, d)
         row = {"diameter_m": D, "tau_star": shields(u_star, D, cfg.solid.density_ratio, g),
                "fed": fed.get(str(c), {}).get("count", 0), "share_fed": fed.get(str(c), {}).get("share", 0.0),
                "wear_share": wear_cls.get(str(c), {}).get("wear_share", 0.0),
@@ -366,8 +336,6 @@ def summarize(series, cfg, layout) -> dict:
 
 def report(run_dir, series, meta) -> list[str]:
     """Flow against normal flow (flow.png), saltation per class against tau* (saltation.png), per-class table."""
-    from tmps.report import figure, save_figure
-
     s = meta.get("summary", {})
     fig = figure(figsize=(6.4, 5.6))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
@@ -412,7 +380,7 @@ def report(run_dir, series, meta) -> list[str]:
     lines += ["![saltation per class](saltation.png)", "",
               "| class | diameter (cm) | fed | tau* | share of wear | mean impulse per contact (kg m/s) | hops | "
               "hop length (m) | hop height (m) |", "|---|---|---|---|---|---|---|---|---|"]
-    for c, r in cls.items():  # (a run.json from before 2026-12-22 has no contacts: .get)
+    for c, r in cls.items():  # (a run.json without contact books: .get)
         lines.append(f"| {c} | {100 * r['diameter_m']:.2f} | {r['fed']} | {r['tau_star']:.3f} | "
                      f"{100 * r['wear_share']:.1f} % | {r.get('mean_impulse_per_contact', 0.0):.3g} | {r['hops']} | "
                      f"{r['hop_length_m']:.3f} | {r['hop_height_m']:.3f} |")

@@ -23,13 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
-from tmps import geometry
-from tmps.config import param
-from tmps.data import koshizuka_oka_front, martin_moyce_front
-from tmps.errors import ConfigError
-from tmps.mps.operators import FLUID
-from tmps.simulation import Layout
-from tmps.state import Kind, f64x3
+from tmps.api import ConfigError, Kind, Layout, data, f64x3, figure, geometry, param, save_figure
+
+FLUID = int(Kind.FLUID)
 
 
 @dataclass(frozen=True)
@@ -213,8 +209,8 @@ def front_lead(T_sim, Z_sim, T_ref, Z_ref, t_from: float = SURGE_FROM_T) -> tupl
 
 def summarize(series, cfg, layout) -> dict:
     T, Z = series["T"], series["Z"]
-    Tm, Zm = martin_moyce_front()
-    Tk, Zk = koshizuka_oka_front()
+    Tm, Zm = data.martin_moyce_front()
+    Tk, Zk = data.koshizuka_oka_front()
     err_mm = front_error(T, Z, Tm, Zm)
     err_ko = front_error(T, Z, Tk, Zk)
     lead, ratio = front_lead(T, Z, Tm, Zm)
@@ -228,10 +224,8 @@ def summarize(series, cfg, layout) -> dict:
 
 def report(run_dir, series, meta) -> list[str]:
     """Front position Z(T) against Martin & Moyce (1952) and Koshizuka & Oka (1996): front.png."""
-    from tmps.report import figure, save_figure
-
-    Tm, Zm = martin_moyce_front()
-    Tk, Zk = koshizuka_oka_front()
+    Tm, Zm = data.martin_moyce_front()
+    Tk, Zk = data.koshizuka_oka_front()
     fig = figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot()
     a_over_d = meta["config"]["scene"]["column_width"] / meta["config"]["numerics"]["spacing"]

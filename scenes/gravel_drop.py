@@ -39,11 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tmps import geometry, gravel
-from tmps.config import param
-from tmps.errors import ConfigError
-from tmps.simulation import BodySpec, Layout
-from tmps.state import Kind
+from tmps.api import BodySpec, ConfigError, Kind, Layout, figure, geometry, gravel, param, save_figure
 
 
 @dataclass(frozen=True)
@@ -206,8 +202,6 @@ def finish(sim, layout) -> None:
 
 def report(run_dir, series, meta) -> list[str]:
     """Gravel height and vertical velocity over time: drop.png."""
-    from tmps.report import figure, save_figure
-
     fig = figure(figsize=(6.4, 5.0))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     k = 0

@@ -20,11 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tmps import geometry
-from tmps.config import param
-from tmps.errors import ConfigError
-from tmps.simulation import Layout
-from tmps.state import Kind
+from tmps.api import ConfigError, Kind, Layout, figure, geometry, param, save_figure
 
 
 @dataclass(frozen=True)
@@ -104,8 +100,6 @@ def summarize(series, cfg, layout) -> dict:
 
 def report(run_dir, series, meta) -> list[str]:
     """Bottom pressure against rho g h and the kinetic energy over time: rest.png."""
-    from tmps.report import figure, save_figure
-
     fig = figure(figsize=(6.4, 5.0))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     ax1.plot(series["t"], series["p_bottom"], label="bottom wall layer, mean")

@@ -51,7 +51,7 @@ def particles_from(x, kind=None, v=None, p=None):
 @contextmanager
 def stepped(name: str, steps: int, preset: str = "ci"):
     """A scene's simulation (its ``preset``) after ``steps`` steps; destroyed on exit."""
-    from tmps import scene
+    from tmps.app import scene
     from tmps.simulation import Simulation
 
     sc = scene.load(name)

@@ -1,10 +1,10 @@
-"""The wear footprint of eqs. 13-14 on a flat bed (kernels of tmps.abrasion, no flow)."""
+"""The wear footprint of eqs. 13-14 on a flat bed (kernels of tmps.bed.abrasion, no flow)."""
 
 import numpy as np
 import pytest
 
-from tmps import abrasion
-from tmps.io import bedmesh
+from tmps.bed import abrasion
+from tmps.bed import mesh as bedmesh
 from tmps.state import Kind
 
 from helpers import make_cfg
@@ -94,6 +94,7 @@ def test_slot_partners_match_brute_force():
     assert c.tolist() == [2, 2, 1] and t[0, :2].tolist() == [0, 1]
 
 
+@pytest.mark.slow
 def test_double_impulse_doubles_the_wear_and_classes_sum_to_total():
     one, two = _hit([0.05]), _hit([0.10])
     # eq. 13 is linear in M (u' - u): twice the mass at the same speed, twice the depth
@@ -108,7 +109,7 @@ def test_a_contact_of_several_steps_is_one_contact_and_as_many_impacts():
     # the paper's Fig. 7 counts collisions: a gravel in touch over consecutive steps makes one contact
     # (bodies.repel flags the step a contact begins) and one impact a step; the mean impulse per
     # contact is the contact's whole impulse
-    from tmps.abrasion import bed_summary
+    from tmps.bed.abrasion import bed_summary
 
     lay = _bed_layout()
     centre = (M * M) // 2
@@ -175,11 +176,12 @@ def test_frame_fit_is_exact_for_a_planar_wear():
     assert np.allclose(n, expect, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_stream_of_impacts_keeps_the_bed_valid():
     # the hard case: 3000 impacts on one spot (jittered over the 3 x 3 slots around it, as a stream of
     # single-particle gravel would land) dig a crater many spacings deep; the bed mesh keeps every
     # triangle facing up and of finite area, and no column member passes through the one below it
-    from tmps.io import bedmesh
+    from tmps.bed import mesh as bedmesh
 
     lay = _bed_layout()
     rng = np.random.default_rng(7)
@@ -209,6 +211,7 @@ def test_stream_of_impacts_keeps_the_bed_valid():
     assert np.all(np.isfinite(state["normal"])) and np.all(state["normal"][:, 2] > 0)
 
 
+@pytest.mark.slow
 def test_bed_survives_checkpoint_and_restore(tmp_path):
     from tmps.io import checkpoint
 
@@ -264,7 +267,7 @@ def test_wearing_through_the_box_stops_the_run():
 
 
 def test_concave_channel_bed_has_whole_columns_along_its_normals():
-    from tmps import geometry
+    from tmps.boundaries import geometry
 
     d, width, dip, dip_w = 0.02, 0.3, 0.04, 0.24
     x, kind, normal, top, uv = geometry.channel_bed((0.0, 0.2), width, d, dip=dip, dip_width=dip_w)
@@ -290,6 +293,7 @@ def test_concave_channel_bed_has_whole_columns_along_its_normals():
     assert np.allclose(n[np.abs(off) > 0.5 * dip_w + d], [0, 0, 1])
 
 
+@pytest.mark.slow
 def test_a_stream_of_gravel_on_one_spot_keeps_the_bed_valid():
     # the physical hard case: single-particle gravel dropped one after another onto one spot of a dry,
     # tilted bed (they bounce, slide off downslope and leave through a sink) until thousands of
@@ -297,8 +301,8 @@ def test_a_stream_of_gravel_on_one_spot_keeps_the_bed_valid():
     # members exactly d apart along its normal, and no gravel particle ever gets behind the bed face
     import math
 
-    from tmps import geometry
-    from tmps.feeder import GravelFeeder
+    from tmps.boundaries import geometry
+    from tmps.boundaries.feeder import GravelFeeder
 
     d, W, L, slope = 0.02, 0.1, 0.4, 0.3
     bx, bk, bn, top, uv = geometry.channel_bed((0.0, L + 4 * d), W, d)

@@ -16,7 +16,7 @@ CUDA's atomic sums differ in the last bits and only round-off agreement is asked
 import numpy as np
 import pytest
 
-from tmps import agree
+from tmps.bench import agree
 from tmps.state import Kind
 
 
@@ -24,6 +24,7 @@ from tmps.state import Kind
 # the sort the channel's case differed by 1e-14 d after 30 steps
 @pytest.mark.parametrize("scene,steps,grid", [("dam_break", 40, "dense"), ("channel", 30, "dense"),
                                               ("channel", 30, "sparse")])
+@pytest.mark.slow
 def test_one_thread_and_two_give_the_same_bits(tmp_path, scene, steps, grid):
     over = {"numerics": {"grid": grid}}
     one = agree.run(scene, "ci", steps, tmp_path / "one", threads=1, over=over)
@@ -35,17 +36,19 @@ def test_one_thread_and_two_give_the_same_bits(tmp_path, scene, steps, grid):
     assert c["dx"] == 0.0 and c["dv"] == 0.0 and c["dp"] == 0.0, c  # the same bits (module docstring)
 
 
+@pytest.mark.slow
 def test_simulations_stepped_in_turn_reach_the_states_they_reach_alone():
     # `tmps bench interleave` steps several simulations in turn in one process so that a noisy
     # host slows them alike; that is only a fair comparison if each owns its fields (its SNode
     # trees) and no state is shared: then each row's series (front, kinetic energy: a sum over
     # every particle) must come out bit for bit as when that simulation is stepped alone
-    from tmps import bench, scene
+    from tmps.bench.interleave import interleave
+    from tmps.app import scene
 
     sc = scene.load("dam_break")
     rows = [("defaults", {}), ("re_lap 2.1", {"numerics": {"re_laplacian": 2.1}})]
-    together = bench.interleave(sc, "ci", rows, 0.02)
-    for row, alone in zip(together, (bench.interleave(sc, "ci", [r], 0.02)[0] for r in rows)):
+    together = interleave(sc, "ci", rows, 0.02)
+    for row, alone in zip(together, (interleave(sc, "ci", [r], 0.02)[0] for r in rows)):
         assert "failed" not in row and row["steps"] == alone["steps"] > 10
         for key in ("t", "front", "kinetic_energy"):
             assert np.array_equal(row["series"][key], alone["series"][key]), (row["label"], key)

@@ -79,11 +79,11 @@ def test_jacobi_pcg_solves_known_spd_system(n, fixed, narrow):
 
 
 def test_naive_baseline_solves_the_same_system():
-    # the bench's side-by-side baseline (tmps.naive: padded rows, three launches an iteration) must
+    # the bench's side-by-side baseline (tmps.bench.naive: padded rows, three launches an iteration) must
     # be a correct Jacobi-PCG, or its timing means nothing: the same system, the same bounds, and
     # the same iteration count as the fused solver within one (both are exact Jacobi-PCG from
     # x = 0; round-off may move the stopping test by an iteration)
-    from tmps.naive import NaiveCG
+    from tmps.bench.naive import NaiveCG
 
     n = 400
     x_true, p, solver = _known_system(n)
@@ -149,6 +149,7 @@ def test_absolute_stop_leaves_at_most_its_rms_residual():
     solver.destroy()
 
 
+@pytest.mark.slow
 def test_the_rate_form_of_alpha_keeps_the_incompressible_solution():
     # alpha (p - p^n) / dt^2 (numerics.compressibility_form = "rate") discretises the compressible
     # continuity alpha Dp/Dt = -div u: where p^n already solves the incompressible system A p = b,
@@ -184,6 +185,7 @@ def test_the_rate_form_of_alpha_keeps_the_incompressible_solution():
         assert np.abs(p_diag - p0).max() > 1e-2 * peak
 
 
+@pytest.mark.slow
 def test_the_rate_form_starts_from_the_incompressible_pressure():
     # At a run's first step the stored pressure is the layout's 0, not a solve's. With that p^n the
     # rate form's alpha (p - p^n) / dt^2 would be the diagonal form's pull toward 0, so the first
@@ -191,7 +193,7 @@ def test_the_rate_form_starts_from_the_incompressible_pressure():
     # tank from its lattice: the incompressible solve reads the bottom pressure at 0.73 of rho g h
     # (the weak density term leaves the rest to the next steps: 0.92, 0.98 at steps 2, 3), the
     # diagonal form at alpha = 1e-6 at 0.12 (2026-12-18, by hand); 0.6 and 0.3 part the two.
-    from tmps import scene
+    from tmps.app import scene
     from tmps.simulation import Simulation
 
     sc = scene.load("hydrostatic")

@@ -6,8 +6,8 @@ import shutil
 import numpy as np
 import pytest
 
-from tmps import report, runner, scene
-from tmps.gravel import nominal_diameter
+from tmps.app import report, runner, scene
+from tmps.solids.gravel import nominal_diameter
 from tmps.io import checkpoint as ckpt
 
 
@@ -71,6 +71,7 @@ def ci_run(tmp_path_factory):
     return out, info, cfg
 
 
+@pytest.mark.slow
 def test_inflow_delivers_q(ci_run):
     out, info, cfg = ci_run
     s = info["summary"]
@@ -79,6 +80,7 @@ def test_inflow_delivers_q(ci_run):
     assert abs(s["discharge_error"]) < 0.05, s["discharge_measured"]
 
 
+@pytest.mark.slow
 def test_books_close_and_nothing_leaks(ci_run):
     out, info, cfg = ci_run
     from tmps.io.output import read_series
@@ -96,6 +98,7 @@ def test_books_close_and_nothing_leaks(ci_run):
     assert info["status"] == "finished"
 
 
+@pytest.mark.slow
 def test_feeder_places_gravel_on_schedule(ci_run):
     out, info, cfg = ci_run
     s = info["summary"]
@@ -111,6 +114,7 @@ def test_feeder_places_gravel_on_schedule(ci_run):
     assert bed["mesh"]["flipped"] == 0 and bed["mesh"]["degenerate"] == 0 and bed["slots"] == 75 * 15
 
 
+@pytest.mark.slow
 def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
     """The channel's whole state survives a checkpoint: the soluble moving wall, the outflow sink,
     the feeder's schedule, the gravel in flight, the bed and the hop records (the outflow's wait:
@@ -139,6 +143,7 @@ def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
     assert (out / "series.csv").read_bytes() == (again / "series.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_report_makes_every_figure(ci_run):
     out, info, cfg = ci_run
     for name in ("report.md", "flow.png", "saltation.png", "bed_plan.png", "bed_section.png", "bed_classes.png",
@@ -155,6 +160,7 @@ def test_report_makes_every_figure(ci_run):
     assert meta["summary"]["classes"]["81"]["diameter_m"] == pytest.approx(nominal_diameter(81, d))
 
 
+@pytest.mark.slow
 def test_saltation_tracker_measures_a_hop():
     # one single-particle gravel driven by hand over a flat bed: contact at x = 0, a flight up to
     # 3 cm clearance, contact at x = 0.2 m (one hop: 0.2 m long, 3 cm high), then a 2 mm rattle
@@ -195,6 +201,7 @@ def test_saltation_tracker_measures_a_hop():
     assert per["1"]["hop_height"] == pytest.approx(0.03 * np.sin(np.pi / 2), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_the_outflow_waits_for_a_list_build_but_never_past_outflow_wait_steps():
     # a deletion renumbers the particles and forces a neighbour-list build, so the outflow waits for
     # the build the particles' moves bring anyway (tmps.simulation.Simulation.drain), or for the end
@@ -242,6 +249,7 @@ def test_a_sink_too_close_to_the_domain_box_is_refused():
         Simulation(cfg, lay)
 
 
+@pytest.mark.slow
 def test_a_lone_particle_in_a_sink_goes_at_the_outflow_wait_and_a_restart_keeps_the_count(tmp_path):
     # no gravity, one water particle drifting 0.01 d a step into a sink: the list is built once at
     # the start and not again for 10 steps (skin/2 = 0.1 d), so the outflow's own count decides. It

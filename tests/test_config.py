@@ -2,7 +2,8 @@
 
 import pytest
 
-from tmps import cli, scene
+from tmps import cli
+from tmps.app import scene
 from tmps.config import parse_assignment
 from tmps.errors import ConfigError, SceneNotFound
 
@@ -90,37 +91,37 @@ def test_bad_bed_mesh_format_is_refused():
         sc.config("ci", [{"output": {"bed_meshes": "ply,stp"}}])
 
 
-def test_bench_row_filter_refuses_text_that_matches_no_row(capsys):
+def test_bench_row_filter_refuses_text_that_matches_no_row(capsys, tmp_path):
     # `tmps bench tradeoff --only TEXT` runs the rows whose label holds TEXT: a mistyped TEXT must
     # stop with the labels listed (before ti.init), not run an empty sweep and append an empty table
-    from tmps import bench
+    from tmps.bench.common import select
     from tmps.errors import TmpsError
 
     rows = [("d 10 mm (defaults)", {}), ("d 10 mm, lean", {}), ("d 20 mm, lean", {})]
-    assert [r[0] for r in bench.select(rows, ["LEAN"], "tradeoff")] == ["d 10 mm, lean", "d 20 mm, lean"]
-    assert bench.select(rows, [], "tradeoff") == rows
+    assert [r[0] for r in select(rows, ["LEAN"], "tradeoff")] == ["d 10 mm, lean", "d 20 mm, lean"]
+    assert select(rows, [], "tradeoff") == rows
     # "=TEXT" is the whole label: a setting without the variants whose labels extend it
-    assert [r[0] for r in bench.select(rows, ["=D 10 mm, lean"], "tradeoff")] == ["d 10 mm, lean"]
+    assert [r[0] for r in select(rows, ["=D 10 mm, lean"], "tradeoff")] == ["d 10 mm, lean"]
     with pytest.raises(TmpsError, match="matches no"):
-        bench.select(rows, ["=d 10 mm"], "tradeoff")
+        select(rows, ["=d 10 mm"], "tradeoff")
     with pytest.raises(TmpsError, match=r"--only 'leen' matches no tradeoff row; the rows are: d 10 mm \(defaults\)"):
-        bench.select(rows, ["lean", "leen"], "tradeoff")
-    assert cli.main(["bench", "tradeoff", "--only", "no such row", "--file", "/dev/null"]) == 2
+        select(rows, ["lean", "leen"], "tradeoff")
+    assert cli.main(["bench", "tradeoff", "--only", "no such row", "--results", str(tmp_path), "--summary", str(tmp_path / "B.md")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no such row" in err[0] and "peer: d 10 mm, lean" in err[0]
-    assert cli.main(["bench", "speed", "--only", "lean", "--file", "/dev/null"]) == 2
+    assert cli.main(["bench", "speed", "--only", "lean", "--results", str(tmp_path), "--summary", str(tmp_path / "B.md")]) == 2
     assert "--only selects rows" in capsys.readouterr().err
     # interleave holds every chosen row's simulation in memory at once: it needs --only, and an
     # f32 row, which needs a process of its own, is refused by name
-    assert cli.main(["bench", "interleave", "--file", "/dev/null"]) == 2
+    assert cli.main(["bench", "interleave", "--results", str(tmp_path), "--summary", str(tmp_path / "B.md")]) == 2
     assert "needs --only" in capsys.readouterr().err
-    assert cli.main(["bench", "interleave", "--only", "f32", "--file", "/dev/null"]) == 2
+    assert cli.main(["bench", "interleave", "--only", "f32", "--results", str(tmp_path), "--summary", str(tmp_path / "B.md")]) == 2
     assert "'d 10 mm, f32' runs in another precision" in capsys.readouterr().err
     # the channel's rows and the peer tank's are two scenes, so one run takes one kind: a channel
     # filter beside a peer one matches no peer row, and the error lists the rows
-    assert cli.main(["bench", "interleave", "--only", "channel ci", "--only", "lean", "--file", "/dev/null"]) == 2
+    assert cli.main(["bench", "interleave", "--only", "channel ci", "--only", "lean", "--results", str(tmp_path), "--summary", str(tmp_path / "B.md")]) == 2
     assert "'channel ci' matches no peer tradeoff row" in capsys.readouterr().err
     # the channel's two presets cannot be stepped in turn in one table
     assert cli.main(["bench", "interleave", "--only", "=channel ci (the defaults)", "--only", "channel paper",
-                     "--file", "/dev/null"]) == 2
+                     "--results", str(tmp_path), "--summary", str(tmp_path / "B.md")]) == 2
     assert "run different presets" in capsys.readouterr().err

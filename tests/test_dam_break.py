@@ -6,7 +6,7 @@ import meshio
 import numpy as np
 import pytest
 
-from tmps import runner, scene
+from tmps.app import runner, scene
 from tmps.io.output import VTU_FIELDS, read_series
 
 from helpers import CI_FRONT_BOUND
@@ -21,6 +21,7 @@ def ci_run(tmp_path_factory):
     return out, info, cfg
 
 
+@pytest.mark.slow
 def test_front_matches_martin_moyce(ci_run):
     out, info, cfg = ci_run
     s = info["summary"]
@@ -31,12 +32,14 @@ def test_front_matches_martin_moyce(ci_run):
     assert s["front_rms_error_martin_moyce"] < CI_FRONT_BOUND, s["headline"]
 
 
+@pytest.mark.slow
 def test_no_particle_leaves_the_tank(ci_run):
     out, info, cfg = ci_run
     # particles behind a wall face or past the far wall would be a leaking boundary
     assert info["summary"]["max_outside"] == 0
 
 
+@pytest.mark.slow
 def test_output_folder_is_complete(ci_run):
     out, info, cfg = ci_run
     meta = json.loads((out / "run.json").read_text())
@@ -70,10 +73,11 @@ def test_output_folder_is_complete(ci_run):
     assert not list(out.rglob("*.tmp"))
 
 
+@pytest.mark.slow
 def test_report_from_the_output_files(ci_run):
     import imageio.v3 as iio
 
-    from tmps.report import make_report
+    from tmps.app.report import make_report
 
     out, info, cfg = ci_run
     path = make_report(out)
@@ -108,6 +112,7 @@ def test_front_lead_and_speed_split_the_error():
     assert np.isnan(lead)
 
 
+@pytest.mark.slow
 def test_the_device_gauge_reads_what_the_particles_arrays_give():
     """`measure` (three numbers a slice of the slots, on the device) against `measure_on_host`
     (every particle read to the host, numpy), mid-collapse at a/d = 12 (step 120: the front

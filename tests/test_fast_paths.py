@@ -1,8 +1,9 @@
 """The speed paths change no result: what they skip or reorder is checked against the plain path."""
 
 import numpy as np
+import pytest
 
-from tmps import scene
+from tmps.app import scene
 from tmps.simulation import Simulation
 from tmps.state import Kind
 
@@ -26,6 +27,7 @@ def _run_dam_break(steps: int, always_rebuild: bool = False, **numerics):
     return {k: v[order] for k, v in a.items()}, rows, builds
 
 
+@pytest.mark.slow
 def test_skipping_idle_walls_changes_nothing():
     # 80 steps of the ci dam break (the surge is under way, so walls turn active as it passes):
     # an idle wall particle (no water within the neighbour radius) is free-surface with p = 0
@@ -45,6 +47,7 @@ def test_skipping_idle_walls_changes_nothing():
     assert (plain["p"][walls] > 0).any()  # the walls under the water carry pressure in both
 
 
+@pytest.mark.slow
 def test_verlet_list_changes_nothing():
     # 80 steps of the ci dam break at Courant 0.4 with a 0.3 d skin (thinner than the step's 0.8 d
     # relative move, so the list must be rebuilt inside the step, after the explicit move), against a
@@ -65,6 +68,7 @@ def test_verlet_list_changes_nothing():
     np.testing.assert_allclose(verlet["p"], every["p"], rtol=0, atol=1e-7 * pmax)
 
 
+@pytest.mark.slow
 def test_float32_matrix_solves_within_the_tolerance():
     # one PPE of the ci dam break 60 steps in (the surge under way), solved three ways from the
     # same start: a tight reference (full precision, tol 1e-11), the default tolerance 1e-6 with
@@ -101,7 +105,7 @@ def test_spread_is_a_bijection_that_shares_the_work():
     import taichi as ti
 
     from tmps import backend
-    from tmps.lanes import BLOCK, spread
+    from tmps.parallel.lanes import BLOCK, spread
 
     @ti.kernel
     def visit(n: ti.i32, out: ti.template()):

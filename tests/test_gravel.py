@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from helpers import make_cfg
-from tmps import gravel, scene
+from tmps.solids import gravel
+from tmps.app import scene
 from tmps.errors import ConfigError, TmpsError
 from tmps.io import checkpoint
 from tmps.simulation import BodySpec, Layout, Simulation
@@ -71,6 +72,7 @@ def _free_body(spin, steps):
     return out
 
 
+@pytest.mark.slow
 def test_free_flight_keeps_momentum_and_shape():
     before, after = _free_body(spin=(3.0, 5.0, 1.0), steps=300)
     # nothing acts on the body: P and L are the integrator's invariants, kept to round-off
@@ -82,6 +84,7 @@ def test_free_flight_keeps_momentum_and_shape():
     assert np.linalg.norm(after["x"].mean(0) - before["x"].mean(0)) > 0.02  # it did move (0.3 s x 0.11 m/s)
 
 
+@pytest.mark.slow
 def test_a_body_whose_ids_are_not_consecutive_is_refused():
     # each step lists a body's particles by id - (its smallest id) in a table of the body's size;
     # an id past that range would land in another body's row, so the first step after bodies are
@@ -100,6 +103,7 @@ def test_a_body_whose_ids_are_not_consecutive_is_refused():
             sim.advance()
 
 
+@pytest.mark.slow
 def test_torque_free_spin_keeps_energy():
     # an asymmetric top spinning off its principal axes tumbles; the midpoint rule on the
     # rotation group keeps |L| exactly and the energy to O((w dt)^2): w dt = 6e-3 rad per step,
@@ -108,6 +112,7 @@ def test_torque_free_spin_keeps_energy():
     assert abs(after["ke"] / before["ke"] - 1.0) < 1e-4
 
 
+@pytest.mark.slow
 def test_checkpoint_keeps_bodies(tmp_path):
     d = 0.01
     cfg = make_cfg(physics={"gravity": [0, 0, 0]}, numerics={"spacing": d})
@@ -153,6 +158,7 @@ def _run(preset, overrides=(), every=5):
     return rec
 
 
+@pytest.mark.slow
 def test_neutral_body_stays_put():
     # rho_s = rho_l: gravity and buoyancy cancel; what is left is the resting water's own
     # noise (v_rms ~ 5 % of sqrt(gH), see the hydrostatic tests). Bound: 0.2 d in 0.25 s,
@@ -168,6 +174,7 @@ def single_drop():
     return _run("ci", [{"run": {"t_end": 0.33}}], every=1)
 
 
+@pytest.mark.slow
 def test_gravel_sinks_lands_and_rests(single_drop):
     r = single_drop
     gaps = np.array([row["gap0"] for row in r["rows"]])
@@ -181,6 +188,7 @@ def test_gravel_sinks_lands_and_rests(single_drop):
     assert np.linalg.norm(r["v"][0]) < 0.03
 
 
+@pytest.mark.slow
 def test_restitution_at_the_calibrated_alpha(single_drop):
     imp = single_drop["impact"]
     assert imp["impacted"]
@@ -188,11 +196,12 @@ def test_restitution_at_the_calibrated_alpha(single_drop):
     assert abs(imp["restitution"] - 0.5) < 0.1, imp
 
 
+@pytest.mark.slow
 def test_drop_wears_the_bed_under_the_impact(single_drop, tmp_path):
     import trimesh
 
-    from tmps.abrasion import CLASS_INDEX, CLASS_NAMES
-    from tmps.io import bedmesh
+    from tmps.bed.abrasion import CLASS_INDEX, CLASS_NAMES
+    from tmps.bed import mesh as bedmesh
 
     r, d = single_drop, single_drop["d"]
     bed = r["bed"]
@@ -215,6 +224,7 @@ def test_drop_wears_the_bed_under_the_impact(single_drop, tmp_path):
     assert bed["wear"].max() <= r["cfg"].abrasion.alpha * bed["class_impulse"][k] * d * (1 + 1e-12)
 
 
+@pytest.mark.slow
 def test_twice_the_mass_at_the_same_speed_wears_twice_as_deep():
     # dry tank: a class-1 gravel free-falls 3 cm and hits the bed at sqrt(2 g h) = 0.77 m/s whatever its
     # density; the repulsion changes its velocity independently of its mass (eq. 11), so eq. 13's
@@ -228,6 +238,7 @@ def test_twice_the_mass_at_the_same_speed_wears_twice_as_deep():
     assert peaks[1] == pytest.approx(2 * peaks[0], rel=1e-9)
 
 
+@pytest.mark.slow
 def test_stacked_gravels_never_share_space():
     r = _run("stack", every=1)
     gaps = [row["min_pair_gap"] for row in r["rows"]]
@@ -237,6 +248,7 @@ def test_stacked_gravels_never_share_space():
     assert min(gaps) > 0.7
 
 
+@pytest.mark.slow
 def test_hard_drop_from_half_a_metre_stays_finite_and_above_the_bed():
     # an 81-particle gravel hits 6 cm of water and the bed at about 3 m/s (sqrt(2 g 0.5))
     r = _run("hard", every=2)
@@ -276,6 +288,7 @@ def test_gravel_outside_the_domain_is_refused():
         Simulation(make_cfg(numerics={"spacing": d}), lay)
 
 
+@pytest.mark.slow
 def test_outflow_deletes_gravel_with_its_particles_and_compacts():
     d = 0.01
     cfg = make_cfg(physics={"gravity": [0, 0, 0]}, numerics={"spacing": d})

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tmps import scene
+from tmps.app import scene
 from tmps.simulation import Simulation
 from tmps.state import Kind
 
@@ -47,6 +47,7 @@ def settled():
     return {k: (np.asarray(v) if isinstance(v, list) else v) for k, v in rec.items()}
 
 
+@pytest.mark.slow
 def test_deep_pressure_is_rho_g_h(settled):
     s, cfg = settled, settled["cfg"]
     rho, g, d = cfg.fluid.density, 9.81, s["d"]
@@ -80,12 +81,14 @@ def test_deep_pressure_is_rho_g_h(settled):
     assert np.mean(np.abs(rel) < 0.05) > 0.8
 
 
+@pytest.mark.slow
 def test_bottom_pressure(settled):
     s = settled
     # issue bound: bottom (wall-layer) pressure within 3 % of rho g h, time-averaged
     assert s["pb"].mean() / s["pb_ref"].mean() - 1.0 == pytest.approx(0.0, abs=0.03)
 
 
+@pytest.mark.slow
 def test_no_particle_through_a_wall(settled):
     s = settled
     # the floor's face is at z = 0, the side walls' at x, y = 0 and L
@@ -93,6 +96,7 @@ def test_no_particle_through_a_wall(settled):
     assert s["xy_out"] == 0
 
 
+@pytest.mark.slow
 def test_kinetic_energy_does_not_grow(settled):
     s = settled
     ke = s["ke"]

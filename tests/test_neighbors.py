@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tmps.neighbors import GRIDS, GridSpec, NeighborList
+from tmps.mps.neighbors import GRIDS, GridSpec, NeighborList
 from tmps.state import Kind, Particles
 
 from helpers import particles_from
@@ -99,6 +99,7 @@ def _floor_with_water(d):
     return floor, water, np.concatenate([floor, water]), kind
 
 
+@pytest.mark.slow
 def test_idle_walls_get_no_rows_and_the_rest_are_unchanged():
     # a floor of wall particles with water over its left half only: a wall particle with no water
     # near has no row; every other row is exactly the brute-force one. "Near" is cell-based: water
@@ -142,6 +143,7 @@ def test_idle_walls_get_no_rows_and_the_rest_are_unchanged():
         obj.destroy()
 
 
+@pytest.mark.slow
 def test_verlet_list_holds_every_pair_until_a_particle_moved_half_the_skin():
     # a list of radius r + s, built once, still holds every pair now within r after each particle
     # moved up to s/2 (two of them closed in by at most s), so refresh keeps it; one particle past
@@ -207,6 +209,7 @@ def _rows_hold(nl, p, r_far, r_near):
         assert not missing, (r, sorted(missing)[:5])
 
 
+@pytest.mark.slow
 def test_pair_check_keeps_the_list_while_no_pair_closed_in_past_the_skin():
     # the pair check (DenseGrid.missing) lets particles move past half the skin, up to the grid's
     # pair reach, as long as no pair closed in past the skin and no mover came near an idle wall.

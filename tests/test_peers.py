@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tmps import bench, peers, runner, scene
+from tmps.bench import peers
+from tmps.bench.rows import TRADEOFF_PEER
+from tmps.app import runner, scene
 from tmps.cli import _overrides, parser
 from tmps.errors import TmpsError
 from tmps.state import Kind
@@ -56,10 +58,10 @@ def test_dfsph_scene_rejects_a_bad_setting(tmp_path):
         peers.dfsph_scene(cfg, 0.01, 0.0, tmp_path / "b.obj", tmp_path)
 
 
-@pytest.mark.parametrize("label", [r[0] for r in bench.TRADEOFF_PEER])
+@pytest.mark.parametrize("label", [r[0] for r in TRADEOFF_PEER])
 def test_child_args_give_the_rows_config(label):
     """A row run as a child ``tmps run`` gets the config the bench's in-process rows get."""
-    over = dict(bench.TRADEOFF_PEER)[label]
+    over = dict(TRADEOFF_PEER)[label]
     sc = scene.load("dam_break")
     args = parser().parse_args(runner.run_args("dam_break", "peer", "out", "cpu", over))
     assert sc.config("peer", _overrides(args)) == sc.config("peer", [over, {"output": {"vtu": False}}])
@@ -84,13 +86,13 @@ def test_child_env_preloads_the_wheels_gl_pair(tmp_path, monkeypatch):
 
 
 def test_the_bench_refuses_no_rounds(capsys, tmp_path):
-    """``--repeat 0`` stops with the allowed range before anything runs (nothing is appended)."""
+    """``--repeat 0`` stops with the allowed range before anything runs (no record, no summary)."""
     from tmps import cli
 
     out = tmp_path / "B.md"
-    assert cli.main(["bench", "dfsph", "--repeat", "0", "--file", str(out)]) == 2
+    assert cli.main(["bench", "dfsph", "--repeat", "0", "--results", str(tmp_path / "rec"), "--summary", str(out)]) == 2
     assert "--repeat 0: allowed 1 or more rounds" in capsys.readouterr().err
-    assert not out.exists()
+    assert not out.exists() and not (tmp_path / "rec").exists()
 
 
 def test_own_averages_read_splishsplashs_closing_lines():

@@ -4,11 +4,14 @@ import json
 import subprocess
 import sys
 
-from tmps import runner, scene
+import pytest
+
+from tmps.app import runner, scene
 
 from helpers import CI_FRONT_BOUND, CI_FRONT_SPREAD
 
 
+@pytest.mark.slow
 def test_f32_run_agrees_with_f64(tmp_path):
     cmd = [sys.executable, "-m", "tmps.cli", "run", "dam_break", "--preset", "ci", "--precision", "f32",
            "--out", str(tmp_path / "f32"), "--no-progress", "--set", "output.vtu=false"]

@@ -9,7 +9,7 @@ import pytest
 from tmps.config import Numerics, Physics
 from tmps.mps import operators as ops
 from tmps.mps.reference import lattice_offsets, lattice_reference
-from tmps.neighbors import DenseGrid, GridSpec, NeighborList
+from tmps.mps.neighbors import DenseGrid, GridSpec, NeighborList
 from tmps.state import Kind
 
 from helpers import lattice_block, particles_from

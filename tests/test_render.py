@@ -8,7 +8,8 @@ import pytest
 from render import api
 from render.reader import RenderError, RunFolder
 from render.views import make
-from tmps import cli, runner, scene
+from tmps import cli
+from tmps.app import runner, scene
 from tmps.io.output import OutputDir
 from tmps.state import Kind, Particles
 
@@ -51,6 +52,7 @@ def _nonblank(img):
     return np.mean(np.any(np.abs(img.astype(int) - 255) > 30, axis=-1))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_frames_have_the_size_and_are_not_blank(small_run, backend):
     out = api.render_run(small_run, size=SIZE, backend=backend, log=lambda m: None)
@@ -93,6 +95,7 @@ def test_gravel_is_brown_and_water_is_blue(gravel_frame, backend):
     assert b > r + 60 and b > g, f"water pixel {r, g, b} is not blue"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_same_input_renders_the_same_image(small_run, backend):
     run = RunFolder(small_run)
@@ -115,6 +118,7 @@ def test_same_input_renders_the_same_image(small_run, backend):
         assert np.abs(images[0].astype(int) - images[1].astype(int)).mean() < 1.0
 
 
+@pytest.mark.slow
 def test_mp4_has_one_frame_per_image(small_run):
     import imageio.v2 as iio2
 
@@ -126,6 +130,7 @@ def test_mp4_has_one_frame_per_image(small_run):
         reader.close()
 
 
+@pytest.mark.slow
 def test_missing_and_half_written_folders(tmp_path, small_run):
     with pytest.raises(RenderError, match="no such folder"):
         RunFolder(tmp_path / "nope")
@@ -139,6 +144,7 @@ def test_missing_and_half_written_folders(tmp_path, small_run):
         RunFolder(half)
 
 
+@pytest.mark.slow
 def test_a_running_folder_renders_its_complete_frames(tmp_path, small_run):
     import shutil
 
@@ -153,12 +159,14 @@ def test_a_running_folder_renders_its_complete_frames(tmp_path, small_run):
     assert [p.name for p in out["frames"]["section"]] == ["000000.png", "000001.png"]
 
 
+@pytest.mark.slow
 def test_cli_render_bad_size_is_one_line(capsys, small_run):
     assert cli.main(["render", str(small_run), "--size", "321x240"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--size" in err[0] and "even" in err[0]
 
 
+@pytest.mark.slow
 def test_scene_camera_box_frames_the_views(small_run):
     # the dam-break scene's camera() box is written to run.json and used by every view
     run = RunFolder(small_run)
@@ -173,7 +181,7 @@ def test_scene_camera_box_frames_the_views(small_run):
 
 
 class _FakeBed:
-    """A bed state as tmps.abrasion.Bed.to_numpy gives it: a 20 x 20 floor worn linearly in x."""
+    """A bed state as tmps.bed.abrasion.Bed.to_numpy gives it: a 20 x 20 floor worn linearly in x."""
 
     def __init__(self, x, d):
         m = len(x)
@@ -197,6 +205,7 @@ def _wall_sheet(m: int, d: float):
     return x, p
 
 
+@pytest.mark.slow
 def test_bed_view_needs_a_bed(small_run):
     with pytest.raises(RenderError, match="no bed/"):
         api.render_run(small_run, views=("bed",), size=SIZE, backend="splat", log=lambda m: None)
@@ -235,6 +244,7 @@ def test_bed_is_coloured_by_its_wear(tmp_path, backend):
             assert np.abs(rel - want / want.max()).max() < 60 / 255, (name, px, got, want)
 
 
+@pytest.mark.slow
 def test_at_renders_the_nearest_frame_only(small_run):
     # frames at t = 0, 0.02, 0.04: --at 0.026 picks the one at 0.02 (index 1)
     out = api.render_run(small_run, views=("side",), size=SIZE, backend="splat", at=0.026, log=lambda m: None)
@@ -245,7 +255,7 @@ def test_without_particle_files_the_bed_history_is_still_written_and_rewound(tmp
     # output.vtu = false leaves out the particle files only: the bed's state at every frame time is
     # what Fig. 5's section over time is drawn from (a 10 s channel run without it drew an empty
     # section), and a resume rewinds it with the frames
-    from tmps import bedplots, report
+    from tmps.bed import plots as bedplots
 
     d = 0.01
     x, p = _wall_sheet(10, d)
@@ -260,7 +270,7 @@ def test_without_particle_files_the_bed_history_is_still_written_and_rewound(tmp
     assert [t for t, _ in frames] == [0.0, 0.1, 0.2] and final is not None
 
     drawn = {}
-    monkeypatch.setattr(report, "save_figure", lambda fig, path: drawn.setdefault(path.name, fig))
+    monkeypatch.setattr(bedplots, "save_figure", lambda fig, path: drawn.setdefault(path.name, fig))
     bedplots.figures(tmp_path, {"config": {"numerics": {"spacing": d}}})
     lines = drawn["bed_section.png"].axes[0].get_lines()
     # one curve a bed file, each the mean wear it holds (1, 2, 3 mm, drawn as bed change: negative)

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from tmps import runner, scene
+from tmps.app import runner, scene
 from tmps.errors import StabilityError
 from tmps.io import checkpoint as ckpt
 from tmps.io.output import read_series
@@ -23,6 +23,7 @@ def _final_state(run_dir):
     return state["meta"], state["id"][order], state["x"][order]
 
 
+@pytest.mark.slow
 def test_restart_matches_uninterrupted_run(tmp_path):
     sc = scene.load("dam_break")
     n, m = 40, 20
@@ -47,6 +48,7 @@ def test_restart_matches_uninterrupted_run(tmp_path):
     np.testing.assert_allclose(t, read_series(tmp_path / "a" / "series.csv")["t"], rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_output_times_do_not_change_the_trajectory(tmp_path):
     # rows and frames are written at the first step at or past their times, never by shortening a
     # step to land on one: sampling four times as often must leave the run's state bit for bit
@@ -78,6 +80,7 @@ def _cli(*args, env=None):
     return [sys.executable, "-m", "tmps.cli", *args]
 
 
+@pytest.mark.slow
 def test_sigkill_during_a_frame_write_resumes_without_gap_or_duplicate(tmp_path):
     out = tmp_path / "run"
     common = ["--no-progress", "--set", "output.interval=0.02", "--set", "checkpoint.interval=0.01"]
@@ -122,6 +125,7 @@ def test_sigint_writes_a_checkpoint_and_exits_130(tmp_path):
     assert ckpt.load(ckpt.latest(out))["meta"]["step"] > 0
 
 
+@pytest.mark.slow
 def test_nan_stops_and_leaves_a_usable_checkpoint(tmp_path, monkeypatch):
     sc = scene.load("dam_break")
     cfg = sc.config("ci", [{"output": {"vtu": False}, "checkpoint": {"interval": 0.01}}])

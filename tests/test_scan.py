@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from tmps.scan import block_count, exclusive_scan
+from tmps.parallel.scan import block_count, exclusive_scan
 
 
 @pytest.mark.parametrize("m", [0, 1, 255, 256, 257, 10_000])

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from tmps import scene
+from tmps.app import scene
 from tmps.simulation import Simulation
 
 

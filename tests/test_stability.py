@@ -5,11 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from tmps import runner, scene
+from tmps.app import runner, scene
 from tmps.errors import StabilityError
 from tmps.simulation import Simulation
 
 
+@pytest.mark.slow
 def test_surge_hits_far_wall_and_stays_in_the_tank(tmp_path):
     sc = scene.load("dam_break")
     cfg = sc.config("wall", [{"output": {"vtu": False}}])
@@ -27,6 +28,7 @@ def test_surge_hits_far_wall_and_stays_in_the_tank(tmp_path):
     assert s["max_outside"] == 0
 
 
+@pytest.mark.slow
 def test_too_large_dt_cap_is_limited_by_courant_and_force(tmp_path):
     sc = scene.load("dam_break")
     cfg = sc.config("ci", [{"numerics": {"dt_max": 0.5}, "run": {"t_end": 0.1},
@@ -45,6 +47,7 @@ def test_too_large_dt_cap_is_limited_by_courant_and_force(tmp_path):
         assert worst < 0.5
 
 
+@pytest.mark.slow
 def test_the_pressure_limit_reads_this_steps_pressure_acceleration():
     # health() reports the water's largest |grad p| / rho of the step (the gradient the correction
     # applied), and the next step is held to k_p sqrt(d / a_p) when that is the tightest limit: on the
@@ -92,6 +95,7 @@ def test_nan_stops_with_a_clear_message():
             sim.advance()
 
 
+@pytest.mark.slow
 def test_cg_not_converging_stops_the_run():
     sc = scene.load("dam_break")
     cfg = sc.config("ci", [{"numerics": {"cg_max_iter": 2}}])  # the first solve needs about 30
@@ -100,6 +104,7 @@ def test_cg_not_converging_stops_the_run():
             sim.advance()
 
 
+@pytest.mark.slow
 def test_water_squeezed_into_the_side_gap_stays_bounded():
     # The peer tank at its own 10 mm: the 0.30 m column in the 0.31 m tank leaves a one-spacing
     # gap at the y = 0.31 wall, into which the collapsing water is squeezed. With the lean set at

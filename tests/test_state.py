@@ -63,12 +63,12 @@ def test_defaults_and_capacity():
 
 
 def test_struct_members_travel_through_one_table_and_back(precision):
-    # `tmps.hostio` packs every member of a struct field (scalars, vectors, matrices; float and
+    # `tmps.parallel.hostio` packs every member of a struct field (scalars, vectors, matrices; float and
     # int32) into one float64 table: read must equal each member's own to_numpy, and a write of
     # what was read must give back the same bits, with the rows past m set to the fill
     import taichi as ti
 
-    from tmps import hostio
+    from tmps.parallel import hostio
 
     S = ti.types.struct(c=ti.types.vector(3, float), k=ti.i32, m=ti.types.matrix(3, 3, float), s=float)
     fb = ti.FieldsBuilder()

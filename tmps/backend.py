@@ -8,10 +8,8 @@ run of the same scene starts without recompiling.
 Outside debug mode, Taichi's front end is told to keep a statement's source position as file, line,
 function and that line's text (:func:`_lean_positions`) instead of the caret-marked, re-wrapped excerpt
 it builds for every statement of every kernel it translates (the cache or not: the offline cache's key
-is taken from the translated kernel): that excerpt cost 1.9 s of a 16.5 s cold start of the channel's
-``ci`` preset, 7.6 -> 5.8 s warm (the same 3-step run with and without it, twice each in turn, by
-hand, 2026-12-17; `tmps bench startup` in BENCHMARKS.md, "Start-up", has the whole starts before
-and after).
+is taken from the translated kernel). That excerpt is a large share of a cold start (`tmps bench
+startup` measures the starts).
 """
 
 from __future__ import annotations
@@ -20,7 +18,7 @@ import os
 
 import taichi as ti
 
-from .errors import BackendError
+from tmps.errors import BackendError
 
 ARCHS = ("cpu", "cuda")
 PRECISIONS = ("f32", "f64")

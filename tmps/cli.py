@@ -6,11 +6,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from .errors import TmpsError
+from tmps.errors import TmpsError
+
+
+#: ``tmps bench`` choices (:data:`tmps.bench.NAMES`, which a test keeps equal; the lab is imported only
+#: when a benchmark runs)
+BENCH_NAMES = ("agree", "startup", "precision", "dam_break", "grid", "ppe", "speed", "order", "columns", "channel",
+               "tradeoff", "interleave", "dfsph", "device", "all", "summary")
 
 
 def _overrides(args) -> list[dict]:
-    from .config import parse_assignment
+    from tmps.config import parse_assignment
 
     over = [parse_assignment(s) for s in (args.set or [])]
     if getattr(args, "t_end", None) is not None:
@@ -24,8 +30,9 @@ def _resume_config(args):
     """Scene and config of an existing run folder, with --t-end / --set applied on top."""
     import json
 
-    from . import config as config_mod, scene as scene_mod
-    from .errors import ConfigError
+    from tmps import config as config_mod
+    from tmps.app import scene as scene_mod
+    from tmps.errors import ConfigError
 
     run_json = Path(args.resume) / "run.json"
     if not run_json.is_file():
@@ -39,8 +46,9 @@ def _resume_config(args):
 
 
 def cmd_run(args) -> int:
-    from . import backend, runner, scene as scene_mod
-    from .errors import ConfigError
+    from tmps import backend
+    from tmps.app import runner, scene as scene_mod
+    from tmps.errors import ConfigError
 
     if args.resume:
         if args.scene:
@@ -59,7 +67,7 @@ def cmd_run(args) -> int:
     except runner.Interrupted as err:
         print(f"tmps: {err}", file=sys.stderr)
         return 130
-    from .report import make_report
+    from tmps.app.report import make_report
 
     make_report(out)
     summary = info.get("summary", {})
@@ -72,8 +80,8 @@ def cmd_run(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from . import scene as scene_mod
-    from .config import derive
+    from tmps.app import scene as scene_mod
+    from tmps.config import derive
 
     sc = scene_mod.load(args.scene)
     cfg = sc.config(args.preset, _overrides(args))
@@ -84,7 +92,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_scenes(args) -> int:
-    from . import scene as scene_mod
+    from tmps.app import scene as scene_mod
 
     for name in scene_mod.available():
         sc = scene_mod.load(name)
@@ -94,7 +102,7 @@ def cmd_scenes(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from . import backend
+    from tmps import backend
 
     from render.api import parse_size, render_run
 
@@ -112,7 +120,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .report import make_report
+    from tmps.app.report import make_report
 
     path = make_report(args.run_dir)
     print(f"report: {path}")
@@ -120,13 +128,13 @@ def cmd_report(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from . import bench
+    from tmps import bench
 
     return bench.main(args)
 
 
 def cmd_calibrate(args) -> int:
-    from . import calibrate
+    from tmps.app import calibrate
 
     return calibrate.restitution(args)
 
@@ -143,6 +151,11 @@ def parser() -> argparse.ArgumentParser:
                        help="override one parameter, e.g. --set numerics.spacing=0.005 (repeatable)")
         p.add_argument("--t-end", type=float, dest="t_end", help="simulated end time, s")
         p.add_argument("--precision", choices=("f32", "f64"), help="floating-point precision")
+
+    def record_args(p):
+        p.add_argument("--results", default="benchmarks", help="folder of the JSON records (default benchmarks; "
+                       "--quick: runs/bench/records)")
+        p.add_argument("--summary", default="BENCHMARKS.md", help="the summary made anew from the records")
 
     p = sub.add_parser("run", help="run a scene and write its output folder")
     scene_args(p, optional=True)
@@ -176,12 +189,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir", help="output folder of a run")
     p.set_defaults(func=cmd_report)
 
-    p = sub.add_parser("bench", help="benchmarks written to BENCHMARKS.md")
-    p.add_argument("what", choices=("dam_break", "grid", "precision", "ppe", "speed", "order", "columns", "channel", "tradeoff",
-                                    "interleave", "dfsph", "agree", "startup", "device", "all"),
-                   help="which benchmark")
+    p = sub.add_parser("bench", help="benchmarks: a JSON record each, BENCHMARKS.md made from the latest")
+    p.add_argument("what", choices=BENCH_NAMES, help="which benchmark (summary: BENCHMARKS.md from the records)")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
-    p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the results to")
+    record_args(p)
     p.add_argument("--quick", action="store_true", help="shorter runs (for a smoke check)")
     p.add_argument("--precision", default="f64", choices=("f32", "f64"), help="speed, order, columns: precision of the run")
     p.add_argument("--plot", default=None, help="tradeoff: where the speed-against-error plot goes (default "
@@ -194,13 +205,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--repeat", type=int, default=2, help="dfsph: rounds of the rows taken in turn (default 2)")
     p.set_defaults(func=cmd_bench)
 
-    p = sub.add_parser("calibrate", help="calibrate a model parameter (results into BENCHMARKS.md)")
+    p = sub.add_parser("calibrate", help="calibrate a model parameter (a record, as tmps bench writes)")
     p.add_argument("what", choices=("restitution",), help="restitution: alpha_res of the wall repulsion")
     p.add_argument("--alphas", default="0.3,0.5,0.7,1.0", help="alpha_res values to sweep (comma-separated)")
     p.add_argument("--classes", default="1,8,32,81", help="gravel classes to drop (comma-separated)")
     p.add_argument("--target", type=float, default=0.5, help="restitution coefficient to reach (the paper: 0.5)")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
-    p.add_argument("--file", default="BENCHMARKS.md", help="Markdown file to append the table to")
+    record_args(p)
     p.add_argument("--quick", action="store_true", help="release close to the bed (smoke check)")
     p.set_defaults(func=cmd_calibrate)
     return ap

@@ -17,7 +17,11 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-from .errors import ConfigError
+from tmps.errors import ConfigError
+from tmps.mps.reference import lattice_offsets, lattice_reference
+
+#: the bed mesh formats ``output.bed_meshes`` may list (:mod:`tmps.bed.mesh` writes them)
+BED_MESH_FORMATS = ("ply", "stl", "obj", "vtu")
 
 
 def param(default, unit: str = "", lo=None, hi=None, choices=None, doc: str = "",
@@ -325,8 +329,6 @@ class Derived:
 
 
 def derive(cfg: Config) -> Derived:
-    from .mps.reference import lattice_offsets, lattice_reference
-
     num = cfg.numerics
     d = num.spacing
     n0, _ = lattice_reference(num.re_density)
@@ -361,9 +363,7 @@ def check_consistency(cfg: Config) -> None:
             f"output.series_interval = {o.series_interval} s exceeds output.interval = {o.interval} s; "
             "series rows must be at least as frequent as particle files"
         )
-    from .io.bedmesh import FORMATS
-
-    bad = [f for f in o.bed_meshes.split(",") if f.strip() and f.strip() not in FORMATS]
+    bad = [f for f in o.bed_meshes.split(",") if f.strip() and f.strip() not in BED_MESH_FORMATS]
     if bad:
         raise ConfigError(f"output.bed_meshes = {o.bed_meshes!r}: {bad[0]!r} is not a bed mesh format "
-                          f"(allowed: {', '.join(FORMATS)}, comma-separated)")
+                          f"(allowed: {', '.join(BED_MESH_FORMATS)}, comma-separated)")

@@ -15,18 +15,19 @@ import math
 
 import numpy as np
 
-from . import backend
-from . import bodies as bodies_mod
-from .abrasion import Bed, lattice_uv
-from .config import Config, derive
-from .errors import ConfigError
-from .gravel import quat_matrix
-from .inflow import Inflow, InflowSpec
-from .saltation import Saltation
-from .mps.pressure import PressureSolver
-from .mps.reference import lattice_offsets
-from .neighbors import GRIDS, GridSpec, NeighborList
-from .state import Kind, Particles
+from tmps import backend
+from tmps.solids import bodies as bodies_mod
+from tmps.bed.abrasion import Bed, lattice_uv
+from tmps.config import Config, derive
+from tmps.errors import ConfigError
+from tmps.solids.gravel import BodySpec, quat_matrix
+from tmps.boundaries.inflow import Inflow, InflowSpec
+from tmps.solids.saltation import Saltation
+from tmps.mps.pressure import PressureSolver
+from tmps.mps.reference import lattice_offsets
+from tmps.mps.neighbors import GRIDS, GridSpec, NeighborList
+from tmps.state import Kind, Particles
+from tmps.step import advance as step_advance
 
 
 def _check_sink_room(sinks, lo, hi, room: float) -> None:
@@ -46,37 +47,15 @@ def _check_sink_room(sinks, lo, hi, room: float) -> None:
 
 
 @dataclass
-class BodySpec:
-    """One gravel to create: its class, its particles' offsets (metres, body frame, centred on the
-    centroid) and its initial centre, orientation (unit quaternion w, x, y, z), velocity and
-    angular velocity."""
-
-    offsets: np.ndarray
-    centre: tuple
-    cls: int = 0
-    q: tuple = (1.0, 0.0, 0.0, 0.0)
-    v: tuple = (0.0, 0.0, 0.0)
-    w: tuple = (0.0, 0.0, 0.0)
-
-    def __post_init__(self):
-        self.offsets = np.asarray(self.offsets, float).reshape(-1, 3)
-        if self.cls == 0:
-            self.cls = len(self.offsets)
-
-    def positions(self) -> np.ndarray:
-        return np.asarray(self.centre, float) + self.offsets @ quat_matrix(self.q).T
-
-
-@dataclass
 class Layout:
     """A scene's initial particles (numpy, metres), its gravel and the box everything must stay in.
 
     ``spare_particles`` / ``spare_bodies``: room for particles and bodies created at run time.
     ``erodible``: mask of the wall particles forming the erodible bed's surface (one layer; the
     wall and dummy particles beneath join their columns); ``bed_uv``: their integer coordinates
-    in the bed surface for the bed mesh (default: projected on a plane, :func:`tmps.abrasion.lattice_uv`).
-    ``inflow``: a soluble moving wall (:mod:`tmps.inflow`); ``sinks``: the outflow, boxes where water
-    and gravel are deleted (inside the domain box: the ends of a channel, above its walls); ``feeder``: gravel created during the run (e.g. :class:`tmps.feeder.GravelFeeder`).
+    in the bed surface for the bed mesh (default: projected on a plane, :func:`tmps.bed.abrasion.lattice_uv`).
+    ``inflow``: a soluble moving wall (:mod:`tmps.boundaries.inflow`); ``sinks``: the outflow, boxes where water
+    and gravel are deleted (inside the domain box: the ends of a channel, above its walls); ``feeder``: gravel created during the run (e.g. :class:`tmps.boundaries.feeder.GravelFeeder`).
     """
 
     x: np.ndarray
@@ -94,7 +73,7 @@ class Layout:
     sinks: list = field(default_factory=list)  # [(lo, hi), ...]: water and gravel (centre) in them are deleted
     feeder: object | None = None  # .peek(t) -> the BodySpec due, .commit(spec), .state()/.load()
     gauges: tuple = ()  # sections x = const where the water crossing downstream is counted
-    saltation: dict | None = None  # width, dip, dip_width, min_height: track hops (tmps.saltation)
+    saltation: dict | None = None  # width, dip, dip_width, min_height: track hops (tmps.solids.saltation)
     extra: dict = field(default_factory=dict)  # scene facts for measure/summarize
 
     def __post_init__(self):
@@ -409,9 +388,7 @@ class Simulation:
         return dt
 
     def advance(self, timers: dict | None = None) -> dict:
-        from .step import advance
-
-        return advance(self, timers)
+        return step_advance(self, timers)
 
     def destroy(self) -> None:
         for obj in (self.saltation, self.bed, self.solver, self.neighbors, self.grid, self.bodies, self.particles):

@@ -5,7 +5,7 @@ Layout (Genesis style):
 - ``dyn``  — dynamic state that moves with the particle: position ``x``,
   velocity ``v``, pressure ``p`` (kept for the CG warm start);
 - ``info`` — static information: stable ``id``, ``kind``, wall ``normal``,
-  and for a solid particle its ``body`` (slot in :class:`tmps.bodies.Bodies`,
+  and for a solid particle its ``body`` (slot in :class:`tmps.solids.bodies.Bodies`,
   -1 otherwise) and rest ``offset`` from the body's centre in the body frame;
 - ``dyn_sorted`` / ``info_sorted`` — twins, so a reorder by cell is one
   struct assignment per particle and a copy back;
@@ -15,7 +15,7 @@ Layout (Genesis style):
   them and the solve that reads them, so a sort carries them along;
 - ``x_built``: each particle's position when the neighbour list was last
   built (set right after the sort, so never reordered), for the Verlet test
-  of :meth:`tmps.neighbors.NeighborList.refresh`;
+  of :meth:`tmps.mps.neighbors.NeighborList.refresh`;
 - ``version``: a host counter bumped whenever the set or order of the
   particles changes other than by that sort (load, append, compaction, a
   kind change), so a list built before it is known to be stale.
@@ -32,8 +32,8 @@ from enum import IntEnum
 import numpy as np
 import taichi as ti
 
-from . import hostio
-from .scan import block_count, exclusive_scan
+from tmps.parallel import hostio
+from tmps.parallel.scan import block_count, exclusive_scan
 
 
 #: host constants (a tank's size, gravity, a grid origin) travel into kernels as f64 whatever the
@@ -103,7 +103,7 @@ class Particles:
         fb.dense(ti.i, self.capacity + 1).place(self.slot)
         fb.dense(ti.i, block_count(self.capacity) + 1).place(self.slot_sums)
         self._tree = fb.finalize()
-        # host I/O (`tmps.hostio`): what load and append write, what to_numpy reads in one kernel
+        # host I/O (`tmps.parallel.hostio`): what load and append write, what to_numpy reads in one kernel
         self._loaded = hostio.members(self.dyn) + hostio.members(self.info)
         self._gathered = self._loaded + (("nd", self.nd), ("surface", self.surface), ("x_built", self.x_built))
         self.n = 0
@@ -161,7 +161,7 @@ class Particles:
     def to_numpy(self, names=("x", "v", "p", "id", "kind", "normal", "nd")) -> dict[str, np.ndarray]:
         """Live particles' arrays by name (``x v p`` dynamic, ``id kind normal body offset`` static,
         ``nd surface x_built`` work). Those in ``GATHERED`` come from one kernel, which reads all of
-        them at once (`tmps.hostio`; a field's own ``to_numpy`` compiles a kernel for each field);
+        them at once (`tmps.parallel.hostio`; a field's own ``to_numpy`` compiles a kernel for each field);
         any other field of this class by its own ``to_numpy``."""
         n = self.n
         every = hostio.read(self._gathered, n) if any(name in GATHERED for name in names) else {}

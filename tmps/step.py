@@ -7,11 +7,11 @@ import time
 import numpy as np
 import taichi as ti
 
-from . import bodies as rigid
-from . import inflow as flow
-from .errors import StabilityError
-from .mps import operators as ops
-from .state import Kind, f64x3
+from tmps.solids import bodies as rigid
+from tmps.boundaries import inflow as flow
+from tmps.errors import StabilityError
+from tmps.mps import operators as ops
+from tmps.state import Kind, f64x3
 
 
 def _marker(timers: dict | None):

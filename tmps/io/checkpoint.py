@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path
+from tmps.io.atomic import atomic_path
 
 ARRAYS = ("x", "v", "p", "id", "kind", "normal", "body", "offset")
 

@@ -31,8 +31,9 @@ from pathlib import Path
 import meshio
 import numpy as np
 
-from . import bedmesh
-from .atomic import atomic_path, write_json, write_text
+from tmps.bed import mesh as bedmesh
+from tmps.bed.abrasion import CLASS_NAMES
+from tmps.io.atomic import atomic_path, write_json, write_text
 
 #: point arrays written to the VTU files, by name (see Particles.to_numpy)
 VTU_FIELDS = {"kind": "kind", "id": "id", "body": "body", "velocity": "v", "pressure": "p",
@@ -95,8 +96,6 @@ class OutputDir:
 
     def write_bed(self, bed, t: float, stem: str, formats=bedmesh.FORMATS) -> Path:
         """``bed/<stem>.npz`` (the state) and its meshes in ``formats``."""
-        from ..abrasion import CLASS_NAMES
-
         state = bed.to_numpy()
         path = self.root / f"bed/{stem}.npz"
         with atomic_path(path) as tmp:

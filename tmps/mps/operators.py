@@ -1,7 +1,7 @@
 r"""MPS particle-interaction kernels (Koshizuka & Oka 1996; the paper's eqs. 5-10).
 
 Each kernel is free-standing and takes its fields explicitly; neighbours come
-from the CSR rows of :class:`tmps.neighbors.NeighborList` (all particles
+from the CSR rows of :class:`tmps.mps.neighbors.NeighborList` (all particles
 within ``r_list``; each kernel applies its own effective radius).
 
 Operators, with :math:`D_0 = 3`, :math:`w` of eq. (5), :math:`r_{ij} = x_j - x_i`:
@@ -20,15 +20,15 @@ Solid particles (gravel) take part in every stage like water (eqs. 1-4 of
 the paper: each phase feels the pressure and viscous terms of liquid and
 solid neighbours alike) with their own density rho_s = ``ratio`` rho_l in
 the pressure correction; their rigid motion is restored afterwards by
-:mod:`tmps.bodies`.
+:mod:`tmps.solids.bodies`.
 """
 
 
 import taichi as ti
 
-from ..config import WALL_GUARD_REACH
-from ..lanes import spread
-from ..state import Kind, f64x3
+from tmps.config import WALL_GUARD_REACH
+from tmps.parallel.lanes import spread
+from tmps.state import Kind, f64x3
 
 FLUID = int(Kind.FLUID)
 WALL = int(Kind.WALL)
@@ -92,7 +92,7 @@ def _surface_flag(kind, nd_i, count_i, beta, n0, count_min):
     (Koshizuka & Oka), and, with ``count_min`` > 0, fewer than ``count_min`` neighbours within
     re_n as well (``numerics.surface_count``): a particle inside the water whose neighbours sit
     far apart has a low n_i but its full count of them, and as a Dirichlet hole (p = 0) amid the
-    water it draws its neighbours in (the peer tank's stop of 2026-12-18, README)."""
+    water it draws its neighbours in (docs/performance.md, "Holes in the water")."""
     low = nd_i < beta * n0
     if count_min > 0.0:
         low = low and ti.cast(count_i, float) < count_min

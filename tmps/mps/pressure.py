@@ -56,11 +56,11 @@ all fit (packed in the compaction, :func:`_pack`): 6 bytes an entry.
 
 import taichi as ti
 
-from .. import backend
-from ..scan import block_count, exclusive_scan
-from ..lanes import spread
-from ..state import Kind, f64x3, place_soa
-from .operators import in_solve, relative_density
+from tmps import backend
+from tmps.parallel.scan import block_count, exclusive_scan
+from tmps.parallel.lanes import spread
+from tmps.state import Kind, f64x3, place_soa
+from tmps.mps.operators import in_solve, relative_density
 
 SOLID = int(Kind.SOLID)
 
@@ -89,7 +89,7 @@ def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), nb_coun
                  flag: ti.template()):
     """The unknowns: particles in the solve, not on the free surface, with a neighbour row. A wall
     particle's surface flag may come from the rows of the step's start and the matrix from rows
-    rebuilt at x* (:meth:`tmps.neighbors.NeighborList.refresh`); one idle by then has no row, and
+    rebuilt at x* (:meth:`tmps.mps.neighbors.NeighborList.refresh`); one idle by then has no row, and
     as an unknown it would be a row of its own the others' entries to it do not mirror."""
     for i in range(n):
         flag[i] = 0

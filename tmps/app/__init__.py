@@ -1,0 +1,1 @@
+"""The application layer: scene loading, the run loop, reports, calibration."""

@@ -1,0 +1,91 @@
+"""``tmps calibrate restitution``: alpha_res of the wall repulsion from the gravel drop.
+
+The paper's calibration (section 2(2)): a gravel falling in still water
+hits the bed; alpha_res is set so that the restitution coefficient of the
+first impact, e = -u_out / u_in (normal centroid velocity at separation over
+that at contact), is 0.5. For every class and every alpha_res of the sweep
+this runs ``scenes/gravel_drop.py`` (its per-class preset) until the gravel
+has separated from the bed after its first impact, then interpolates the
+alpha_res that gives the target e. The table is a record, as ``tmps bench`` writes (:mod:`tmps.io.records`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tmps import backend
+from tmps.app import scene
+from tmps.io.records import write_record
+from tmps.simulation import Simulation
+from tmps.solids import gravel
+
+#: gravel class -> preset of scenes/gravel_drop.py
+CLASS_PRESETS = {1: "ci", 8: "class8", 32: "class32", 81: "class81"}
+
+
+def drop(cls: int, alpha: float, quick: bool = False) -> dict:
+    """One drop: the first impact's u_in, u_out, e, the sinking speed before it, wall time."""
+    sc = scene.load("gravel_drop")
+    over = [{"solid": {"repulsion": alpha}}]
+    if quick:
+        over.append({"scene": {"release_height": 0.01}})
+    cfg = sc.config(CLASS_PRESETS[cls], over)
+    layout = sc.build(cfg)
+    t0 = time.perf_counter()
+    sink = 0.0
+    with Simulation(cfg, layout) as sim:
+        rec = sc.module.first_impact(sim)
+        while sim.t < cfg.run.t_end - 1e-9:
+            sim.advance()
+            if sim.bodies.log.impacts[0] == 0:  # one scalar read per step until the first impact
+                sink = max(sink, -float(sim.bodies.state.v[0][2]))
+                continue
+            rec = sc.module.first_impact(sim)
+            if rec["impacted"]:  # ... and the whole record only until it has separated
+                break
+        steps = sim.step
+    diam = layout.extra["diameter"]
+    ws = gravel.terminal_velocity(diam, cfg.solid.density_ratio, cfg.fluid.viscosity,
+                                  float(np.linalg.norm(cfg.physics.gravity)))
+    return {"cls": cls, "alpha": alpha, "diameter": diam, "spacing": cfg.numerics.spacing, **rec,
+            "sinking": sink, "terminal": ws, "steps": steps, "wall": time.perf_counter() - t0}
+
+
+def alpha_for(rows: list[dict], target: float) -> float:
+    """Linear interpolation of alpha_res at e = target (nan when the sweep does not bracket it)."""
+    pts = sorted((r["alpha"], r["restitution"]) for r in rows if r["impacted"])
+    for (a0, e0), (a1, e1) in zip(pts, pts[1:]):
+        if (e0 - target) * (e1 - target) <= 0 and e1 != e0:
+            return a0 + (target - e0) * (a1 - a0) / (e1 - e0)
+    return float("nan")
+
+
+def restitution(args) -> int:
+    backend.init(args.arch, "f64")
+    alphas = [float(a) for a in args.alphas.split(",")]
+    classes = [int(c) for c in args.classes.split(",")]
+    lines = ["| class | D (cm) | d (cm) | alpha_res | u_in (m/s) | u_out (m/s) | e | sinking before impact (m/s) "
+             "| Ferguson & Church w_s (m/s) | gap | wall (s) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    best = {}
+    for cls in classes:
+        rows = []
+        for a in alphas:
+            r = drop(cls, a, args.quick)
+            rows.append(r)
+            print(f"class {cls} alpha_res {a:g}: e = {r['restitution']:.3f} (u_in {r['u_in']:.3f}, "
+                  f"u_out {r['u_out']:.3f} m/s), {r['wall']:.1f} s", flush=True)
+            lines.append(f"| {cls} | {100 * r['diameter']:.2f} | {100 * r['spacing']:.1f} | {a:g} | {r['u_in']:.3f} "
+                         f"| {r['u_out']:.3f} | {r['restitution']:.3f} | {r['sinking']:.3f} | {r['terminal']:.3f} "
+                         f"| {100 * (r['sinking'] / r['terminal'] - 1):+.0f} % | {r['wall']:.1f} |")
+        best[cls] = alpha_for(rows, args.target)
+    lines += ["", f"alpha_res for e = {args.target}: "
+              + ", ".join(f"class {c}: {best[c]:.3g}" for c in classes)
+              + " (the paper: 2.4, for its own reading of eqs. 11-12). e is the first impact's "
+              "normal centroid velocity at separation over that at contact; the sinking speed is the largest "
+              "before the impact (the drop is short: it need not have reached w_s)."]
+    results, summary = ("runs/bench/records", None) if args.quick else (args.results, args.summary)
+    write_record("calibrate_restitution", "Restitution calibration of the wall repulsion (gravel drop in still water)",
+                 lines, args.arch, results, summary)  # the command line as given (--target and --quick too)
+    return 0

@@ -1,0 +1,1 @@
+"""The bed: abrasion (eqs. 13-14), its meshes and its plots."""

@@ -1,0 +1,1 @@
+"""What bounds the water: geometry builders, the inflow, the outflow sinks, the gravel feeder."""

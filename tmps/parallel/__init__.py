@@ -1,0 +1,1 @@
+"""Parallel building blocks shared by the kernels: prefix scans, lane spreading, host I/O."""

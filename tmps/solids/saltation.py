@@ -1,0 +1,126 @@
+r"""Saltation statistics per gravel: bed contacts, hop length and hop height (the paper's Figs. 8-9).
+
+Each step, a gravel is in *bed contact* when the wall repulsion touched it
+and the touched wall particle nearest its centroid belongs to the bed (its
+normal has a z component above 0.5: the side walls' are horizontal). Its
+*clearance* is the lowest of its solid particles' heights above the bed
+surface less d/2 (0 when a particle's cube sits on the bed),
+
+.. math::
+   h = \min_{i \in k} \left(z_i - z_b(y_i)\right) - d/2,
+
+with the bed surface :math:`z_b(y)` of the channel's section (the wear,
+sub-particle, is left out). A *hop* runs from the last step of one contact
+to the first step of the next: its length is the streamwise distance the
+centroid travelled, its height the largest clearance in between. Hops
+lower than ``min_height`` (the rattle of a gravel rolling or sliding on the
+bed, which the repulsion turns into micro-bounces) are not counted; the
+contact still restarts the hop.
+"""
+
+import numpy as np
+import taichi as ti
+
+from tmps.parallel import hostio
+from tmps.state import Kind
+
+SOLID = int(Kind.SOLID)
+
+
+@ti.func
+def bed_height(y, width, dip, dip_width):
+    """z_b(y) of :func:`tmps.boundaries.geometry.section_depth`: -dip (1 - s^2) inside the dip, 0 outside."""
+    z = 0.0
+    if dip_width > 0.0:
+        s = 2.0 * (y - 0.5 * width) / dip_width
+        if ti.abs(s) < 1.0:
+            z = -dip * (1.0 - s * s)
+    return z
+
+
+class Saltation:
+    """Per-body hop records of one simulation, in their own SNode tree."""
+
+    def __init__(self, capacity: int, width: float, dip: float, dip_width: float, min_height: float):
+        self.capacity = max(1, int(capacity))
+        self.section = (float(width), float(dip), float(dip_width))
+        self.min_height = float(min_height)
+        fb = ti.FieldsBuilder()
+        rec = ti.types.struct(airborne=ti.i32, touched=ti.i32, x_lift=float, h_max=float, clear=float,
+                              contacts=ti.i32, hops=ti.i32, hop_len=float, hop_h=float)
+        self.rec = rec.field(layout=ti.Layout.SOA)
+        fb.dense(ti.i, self.capacity).place(self.rec)
+        self._tree = fb.finalize()
+        self._io = tuple((k, getattr(self.rec, k)) for k in self.NAMES)  # host I/O, one kernel a way
+
+    def update(self, sim) -> None:
+        p, b = sim.particles, sim.bodies
+        w, dip, dw = self.section
+        track(p.n, b.used, p.dyn, p.info, b.state, b.info, b.log, self.rec, w, dip, dw, self.min_height,
+              sim.derived.d)
+
+    #: the record's state (checkpoints); ``clear`` is found again each step
+    NAMES = ("airborne", "touched", "x_lift", "h_max", "contacts", "hops", "hop_len", "hop_h")
+
+    def to_numpy(self) -> dict:
+        """Every slot's record, by name (`tmps.parallel.hostio`: one kernel)."""
+        return hostio.read(self._io, self.capacity)
+
+    def load(self, a: dict) -> None:
+        hostio.write(self._io, a, 0, self.capacity, self.capacity)
+
+    def per_class(self, bodies) -> dict:
+        """class -> {gravel, contacts, hops, mean hop length (m), mean hop height (m)} over every gravel
+        of the run (the deleted ones too: their records stay in their slots)."""
+        a = self.to_numpy()
+        used = bodies.used
+        cls = bodies.to_numpy()["info_cls"]
+        out = {}
+        for c in np.unique(cls):
+            k = cls == c
+            hops = int(a["hops"][:used][k].sum())
+            out[str(int(c))] = {"gravel": int(k.sum()), "contacts": int(a["contacts"][:used][k].sum()), "hops": hops,
+                                "hop_length": float(a["hop_len"][:used][k].sum() / hops) if hops else 0.0,
+                                "hop_height": float(a["hop_h"][:used][k].sum() / hops) if hops else 0.0}
+        return out
+
+    def destroy(self) -> None:
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
+
+
+@ti.kernel
+def track(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
+          binfo: ti.template(), log: ti.template(), rec: ti.template(), width: float, dip: float,
+          dip_width: float, min_height: float, d: float):
+    """One step of every gravel's hop record (see the module docstring)."""
+    for b in range(nbodies):
+        rec[b].clear = 1e30
+    for i in range(n):
+        if info[i].kind == SOLID:
+            x = dyn[i].x
+            ti.atomic_min(rec[info[i].body].clear, x[2] - bed_height(x[1], width, dip, dip_width) - 0.5 * d)
+    for b in range(nbodies):
+        if binfo[b].alive == 1:
+            j = log[b].hit
+            contact = log[b].touching == 1 and j >= 0
+            if contact:
+                contact = info[j].normal[2] > 0.5
+            xc = state[b].c[0]
+            if contact:
+                # a landing ends a hop if the gravel had touched the bed before (the fall from the
+                # feeder to the first contact is not a hop)
+                if rec[b].airborne == 1 or rec[b].touched == 0:
+                    if rec[b].touched == 1 and rec[b].h_max >= min_height:
+                        rec[b].hops += 1
+                        rec[b].hop_len += xc - rec[b].x_lift
+                        rec[b].hop_h += rec[b].h_max
+                    rec[b].contacts += 1  # contact events: the first contact and every landing
+                rec[b].touched = 1
+                rec[b].airborne = 0
+                rec[b].x_lift = xc
+                rec[b].h_max = 0.0
+            else:
+                rec[b].airborne = 1
+                rec[b].h_max = ti.max(rec[b].h_max, rec[b].clear)
