@@ -120,7 +120,7 @@ def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
     the feeder's schedule, the gravel in flight, the bed and the hop records (the outflow's wait:
     the lone-particle test below). Resumed from the fixture's checkpoint at t = 0.16 s, the run
     reaches the fixture's final state bit for bit (on the CPU every sum adds in a fixed order,
-    README "Reproducibility")."""
+    docs/usage.md, "Reproducibility")."""
     out, info, cfg = ci_run
     done = sorted(ckpt.folder(out).glob("ckpt_*.npz"))
     mid = [f for f in done if 0.145 < ckpt.load(f)["meta"]["t"] < 0.19]

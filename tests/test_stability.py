@@ -53,7 +53,7 @@ def test_the_pressure_limit_reads_this_steps_pressure_acceleration():
     # applied), and the next step is held to k_p sqrt(d / a_p) when that is the tightest limit: on the
     # peer tank's fastest setting the Courant limit alone let a run-up particle jump from 3.9 to 6 m/s
     # in one 2.06 ms step (Courant 1.23, the guard's stop) after its pressure acceleration had climbed
-    # from 450 to 2400 m/s^2 over five steps (README "Speed", "The pressure limit")
+    # from 450 to 2400 m/s^2 over five steps (docs/performance.md, "The pressure limit")
     from tmps.state import Kind
 
     sc = scene.load("dam_break")

@@ -152,7 +152,7 @@ PIT_HINT_DEPTH = 2.0
 
 def _pit_hint(sim) -> str:
     """The likely way out of the domain when the bed is worn deep: eq. 13 at the paper's
-    abrasion.alpha wears centimetres an impact (README, "Channel"), and water or gravel in a pit
+    abrasion.alpha wears centimetres an impact (docs/channel.md), and water or gravel in a pit
     deeper than its neighbours' columns leaks out below them."""
     if sim.bed is None:
         return ""

@@ -55,7 +55,7 @@ PPE_VARIANTS = [
     ("default, CG tolerance 1e-4", {"cg_tol": 1e-4}),  # fewer iterations: what does the resting tank say?
     ("default, CG tolerance 1e-3", {"cg_tol": 1e-3}),
     ("default, CG tolerance 1e-2", {"cg_tol": 1e-2}),
-    ("default, compression stop 1e-6", {"cg_compression": 1e-6}),  # the absolute stop (README "Speed")
+    ("default, compression stop 1e-6", {"cg_compression": 1e-6}),  # the absolute stop (docs/performance.md)
     ("default, compression stop 1e-5", {"cg_compression": 1e-5}),
     ("default, compression stop 1e-4 (DFSPH's 0.01 %)", {"cg_compression": 1e-4}),
     # the lean sets with the dt_max of the dam-break sweep's Courant rows (the ci preset's own binds first)
@@ -179,7 +179,7 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), surface_count 0.8",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8},
                    "fluid": {"viscosity": 0.0}}),
-                 # the count lets the bulk's density drift low (median 0.964 n0 at step 100; README "Holes in
+                 # the count lets the bulk's density drift low (median 0.964 n0 at step 100; docs/performance.md, "Holes in
                  # the water"); a stronger density term holds it (0.993 n0 at gamma 0.1), but not without the count
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), surface_count 0.8, gamma 0.1",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
@@ -194,7 +194,7 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  # the viscosity SPlisHSPlasH's own dam break runs with (DamBreakModel.json: its "Standard"
                  # viscosity, 2 (D + 2) nu sum_j V_j (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) grad W_ij, at nu =
                  # 0.01 m^2/s, with no boundary viscosity): the same kinematic nu, and the walls left out of
-                 # the viscous sum. The viscous limit (0.1 d^2 / nu = 1 ms) sets the step (README "Speed",
+                 # the viscous sum. The viscous limit (0.1 d^2 / nu = 1 ms) sets the step (docs/performance.md,
                  # "The peer's viscosity")
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, surface_count 0.8, gamma 0.1, "
                   "SPlisHSPlasH's dam-break viscosity (nu 0.01, slip walls)",
@@ -228,7 +228,7 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.6, "precision": "f32"}}),
                  ("d 10 mm, textbook alpha 1e-8, lean at courant 0.6, cg_compression 1e-4",
                   {"numerics": {**_LEAN_DFSPH_STOP, **_TEXTBOOK, "courant": 0.6}}),
-                 # that row stops at t = 0.173 s on holes in the water (README "Holes in the water")
+                 # that row stops at t = 0.173 s on holes in the water (docs/performance.md, "Holes in the water")
                  ("d 10 mm, textbook alpha 1e-8, lean at courant 0.6, cg_compression 1e-4, surface_count 0.8",
                   {"numerics": {**_LEAN_DFSPH_STOP, **_TEXTBOOK, "courant": 0.6, "surface_count": 0.8}}),
                  ("d 15 mm (defaults)", {"numerics": {"spacing": 0.015}}),
