@@ -72,7 +72,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     x = p.to_numpy(("x",))["x"]
     assert interior.sum() > 0
     # number density of a particle with its full lattice: n0, to round-off
-    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0.97, 0.0, p.nd, p.surface)
+    ops.number_density(p.n, p.dyn, p.info, nl.rows, re * d, n0, 0.97, 0.0, p.nd, p.surface)
     nd = p.nd.to_numpy()[: p.n]
     np.testing.assert_allclose(nd[interior], n0, rtol=1e-10)
     # gradient of a linear field is exact on the full lattice (sum r r^T w / r^2 = n0/3 I)
@@ -80,7 +80,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     fdt = x.dtype
     p.dyn.p.from_numpy((x @ a).astype(fdt))
     # (with the default floor of 0.5 d: no lattice pair is that close, so it changes nothing)
-    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0, p.acc, 0.5 * d)
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.rows, re * d, n0, 0, p.acc, 0.5 * d)
     g = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(g[interior], np.broadcast_to(a, g[interior].shape), rtol=1e-9, atol=1e-9)
     # Laplacian of |x|^2 is 2 D0 = 6, exactly, for the lambda of eq. (9)
@@ -90,7 +90,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     lap_coef = 2 * 3 / (n0 * lam * d * d)
     surface = p.surface.to_numpy()[: p.n]
     p.nd.fill(-1.0)
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, lap_coef,
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, lap_coef,
                           ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re * d, n0, 0.97, 0.0, p.nd, p.surface, False)
     lap = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(lap[interior, 0], 6.0, rtol=1e-9)
@@ -105,7 +105,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     # x + dt u, exactly (to round-off), for every particle
     x0 = p.to_numpy(("x",))["x"]
     g, dt = np.array([0.5, -1.0, -9.81]), 0.01
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
                           False, re * d, n0, 0.97, 0.0, p.nd, p.surface, False)
     b = p.to_numpy(("x", "v"))
     np.testing.assert_allclose(b["v"], v + dt * g, rtol=0, atol=1e-12 * np.abs(v).max())
@@ -115,12 +115,12 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     # ulps as above, and the same u + dt g
     x1, v1 = b["x"], b["v"]
     p.nd.fill(-1.0)
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
                           True, re * d, n0, 0.97, 0.0, p.nd, p.surface, False)
     nd_fused, surface_fused = p.nd.to_numpy()[: p.n].copy(), p.surface.to_numpy()[: p.n].copy()
     np.testing.assert_allclose(p.to_numpy(("v",))["v"], v1 + dt * g, rtol=0, atol=1e-12 * np.abs(v1).max())
     p.dyn.x.from_numpy(x1.astype(fdt))  # back to the start positions, where the fused pass took n
-    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0.97, 0.0, p.nd, p.surface)
+    ops.number_density(p.n, p.dyn, p.info, nl.rows, re * d, n0, 0.97, 0.0, p.nd, p.surface)
     np.testing.assert_allclose(nd_fused, p.nd.to_numpy()[: p.n], rtol=4e-16 * 8, atol=0)
     np.testing.assert_array_equal(surface_fused, p.surface.to_numpy()[: p.n])
     assert 0 < surface_fused.sum() < p.n and (nd_fused > 0).all()  # written (filled with -1 before)
@@ -146,7 +146,7 @@ def test_a_full_count_of_neighbours_keeps_a_thinned_particle_off_the_free_surfac
     p, grid, nl = _rows(x, re, d)
     flags = {}
     for share in (0.0, 0.8):
-        ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0, 0.97, share * count0,
+        ops.number_density(p.n, p.dyn, p.info, nl.rows, re * d, n0, 0.97, share * count0,
                            p.nd, p.surface)
         flags[share] = p.surface.to_numpy()[: p.n].copy()
     ids = p.to_numpy(("id",))["id"]
@@ -170,14 +170,14 @@ def test_fused_density_with_the_longer_laplacian_row():
     p, grid, nl, interior = _interior_setup(re_lap, m, d, re_near=re_n)
     a = p.to_numpy(("x",))["x"]
     assert interior.sum() == 27  # the 3^3 particles whose whole 3.1 d sphere is lattice
-    ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re_n * d, n0, 0.97, 0.0, p.nd, p.surface)
+    ops.number_density(p.n, p.dyn, p.info, nl.rows, re_n * d, n0, 0.97, 0.0, p.nd, p.surface)
     nd, surface = p.nd.to_numpy()[: p.n], p.surface.to_numpy()[: p.n]
     np.testing.assert_allclose(nd[interior], n0, rtol=1e-10)
     v = np.zeros_like(a)
     v[:, 0] = np.sum(a * a, axis=1)
     p.dyn.v.from_numpy(v.astype(a.dtype))
     p.nd.fill(-1.0)
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re_lap * d, 6 / (n0_lap * lam * d * d),
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re_lap * d, 6 / (n0_lap * lam * d * d),
                           ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re_n * d, n0, 0.97, 0.0, p.nd, p.surface, False)
     np.testing.assert_allclose(p.acc.to_numpy()[: p.n][interior, 0], 6.0, rtol=1e-9)
     # the same sums as number_density's over the same slots: a few ulps (see above)
@@ -202,7 +202,7 @@ def test_viscous_wall_conditions_against_brute_force(wall):
     v = np.where(floor[:, None], 0.0, np.array([1.0, 0.0, 0.0]))
     p, grid, nl = _rows(x, re, d, kind=kind, v=v)
     n0, _ = lattice_reference(re)
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, re * d, coef,
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, coef,
                           ops.f64x3(0.0, 0.0, 0.0), dt, p.acc, False, re * d, n0, 0.97, 0.0, p.nd, p.surface,
                           ops.VISCOUS_WALLS[wall])
     a = p.to_numpy(("id", "v"))
@@ -237,7 +237,7 @@ def test_pressure_gradient_matches_brute_force_off_lattice(form, floor):
     pres = 1000.0 * (x @ np.array([3.0, -2.0, 0.5])) + 200.0 * np.sin(x[:, 0] / (3 * d)) + 5000.0
     p, grid, nl = _rows(x, re, d, p=pres)
     n0, _ = lattice_reference(re)
-    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, re * d, n0,
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.rows, re * d, n0,
                           ops.GRADIENT_FORMS[form], p.acc, floor * d)
     got = np.empty((len(x), 3))
     got[p.to_numpy(("id",))["id"]] = p.acc.to_numpy()[: p.n]
@@ -294,7 +294,7 @@ def test_collision_reverses_closing_pairs_and_conserves_momentum():
     nl = NeighborList(len(x), 16 * len(x))
     nl.build(grid, p, 1.2 * d)
     x0 = {int(i): xi for i, xi in zip(p.to_numpy(("id",))["id"], p.to_numpy(("x",))["x"])}
-    ops.collision(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, 0.5 * d, e, ratio, dt, p.dv)
+    ops.collision(p.n, p.dyn, p.info, nl.rows, 0.5 * d, e, ratio, dt, p.dv)
     a = p.to_numpy(("id", "x", "v"))
     order = np.argsort(a["id"])
     vx, xx = a["v"][order], a["x"][order]

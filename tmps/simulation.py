@@ -302,8 +302,7 @@ class Simulation:
         """Refuse gravel placed into a wall, another gravel or (closer than d/2) the water."""
         p, d = self.particles, self.derived.d
         self.refresh_neighbors(force=True)
-        bad, first, partner = (int(v) for v in bodies_mod.overlap(p.n, p.dyn, p.info, self.neighbors.start,
-                                                                  self.neighbors.near_end, self.neighbors.j, d))
+        bad, first, partner = (int(v) for v in bodies_mod.overlap(p.n, p.dyn, p.info, self.neighbors.rows, d))
         if bad:
             a = p.to_numpy(("x", "kind", "body"))
             what = {Kind.FLUID: "a water particle", Kind.WALL: "a wall particle", Kind.DUMMY: "a dummy wall particle",

@@ -46,7 +46,7 @@ def advance(sim, timers: dict | None = None) -> dict:
     mixed = num.source == "mixed"
     sim.refresh_neighbors()                                          # Verlet list: rebuilt if one moved > skin/2
     mark("neighbours")
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.end, nl.j, d.re_lap,
+    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, d.re_lap,
                           nu * d.lap_coef, g, dt, p.acc, mixed, d.re_n, d.n0,
                           num.surface_threshold, d.count_min, p.nd, p.surface,
                           ops.VISCOUS_WALLS[sim.cfg.physics.viscous_wall])  # u* = u + dt(nu lap u + g); x* += dt u*; n^k
@@ -54,13 +54,13 @@ def advance(sim, timers: dict | None = None) -> dict:
     if num.collision_distance > 0:
         sim.refresh_neighbors(near_reach=num.collision_distance * d.d)  # at x*, for the collision's short radius only
         mark("neighbours")
-        ops.collision(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, num.collision_distance * d.d,
+        ops.collision(p.n, p.dyn, p.info, nl.rows, num.collision_distance * d.d,
                       num.collision_restitution, ratio, dt, p.dv)    # K&O: close pairs stop approaching
         mark("explicit")
     sim.refresh_neighbors()                                          # at x* (and the collision's move): every radius
     mark("neighbours")
     if not mixed:
-        ops.number_density(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
+        ops.number_density(p.n, p.dyn, p.info, nl.rows, d.re_n, d.n0,
                            num.surface_threshold, d.count_min,
                            p.nd, p.surface)                          # n* and surface (density source)
     mark("explicit")
@@ -69,27 +69,27 @@ def advance(sim, timers: dict | None = None) -> dict:
     it, res = sim.solver.solve(p, num.cg_tol, num.cg_max_iter, num.clamp_negative_pressure,
                                num.cg_compression * rho / (dt * dt))  # Jacobi-PCG, warm start
     mark("cg")
-    ops.pressure_gradient(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.re_n, d.n0,
+    ops.pressure_gradient(p.n, p.dyn, p.info, nl.rows, d.re_n, d.n0,
                           ops.GRADIENT_FORMS[num.gradient], p.acc,
                           num.gradient_floor * d.d)                  # grad p at x*, close pairs capped
     amax = ops.correct(p.n, p.dyn, p.info, p.acc, dt, rho, ratio)    # u += -dt/rho_i grad p; x += dt u'
     mark("correct")
     sim.refresh_neighbors()                                          # and after that move, for the guard and gravel
     mark("neighbours")
-    ops.wall_contact(p.n, p.dyn, p.info, nl.start, nl.near_end, nl.j, d.d,
+    ops.wall_contact(p.n, p.dyn, p.info, nl.rows, d.d,
                      num.collision_restitution)                      # no fluid particle behind a wall face
     mark("correct")
     if sim.bodies.active:
         b, nb, contact = sim.bodies, sim.bodies.used, sol.contact_distance * d.d
-        rigid.collide(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.info, b.work, contact,
+        rigid.collide(p.n, nb, p.dyn, p.info, nl.rows, b.info, b.work, contact,
                       sol.gravel_restitution, sim.particle_mass_solid, p.dv)  # gravel-gravel impulses
         b.index(p)                                                   # each body's particles, id order
         rigid.rigidify(nb, p.dyn, p.info, b.state, b.info, b.members, b.width,
                        sim.particle_mass_solid)                      # clusters -> rigid, same momentum
-        rigid.repel(nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.state, b.info, b.members, b.width,
+        rigid.repel(nb, p.dyn, p.info, nl.rows, b.state, b.info, b.members, b.width,
                     b.log, contact, sol.repulsion, sim.t + dt, d.d, dt)  # eqs. 11-12: wall repulsion
         rigid.integrate(nb, b.state, b.info, dt)                     # centre, orientation (midpoint)
-        rigid.place(p.n, nb, p.dyn, p.info, nl.start, nl.near_end, nl.j, b.state, b.info, b.members,
+        rigid.place(p.n, nb, p.dyn, p.info, nl.rows, b.state, b.info, b.members,
                     b.width, d.d)                                    # particles follow; wall guard
         mark("gravel")
         if sim.bed is not None:

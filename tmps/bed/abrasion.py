@@ -131,8 +131,8 @@ class Bed:
         claim = ti.field(ti.i64)
         fb.dense(ti.i, max(1, self.id_range)).place(claim)
         tree = fb.finalize()
-        gather(particles.n, self.slots, self.id_range, particles.dyn, particles.info, neighbors.start,
-               neighbors.end, neighbors.j, self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal,
+        gather(particles.n, self.slots, self.id_range, particles.dyn, particles.info, neighbors.rows,
+               self.column_of, self.surface_id, self.x, self.x0, self.n0, self.normal,
                self.members, claim, d)
         tree.destroy()
         if not self.slots:
@@ -300,7 +300,7 @@ def _is_slot(pid, id_range, column_of, surface_id):
 
 @ti.kernel
 def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info: ti.template(),
-           start: ti.template(), end: ti.template(), nbr: ti.template(), column_of: ti.template(),
+           rows: ti.template(), column_of: ti.template(),
            surface_id: ti.template(),
            x: ti.template(), x0: ti.template(), n0: ti.template(), normal: ti.template(), members: ti.template(),
            claim: ti.template(), d: float):
@@ -325,8 +325,8 @@ def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info:
     for i in range(n):  # each surface particle bids for the wall and dummy particles beneath it
         s = _is_slot(info[i].id, id_range, column_of, surface_id)
         if s >= 0:
-            for q in range(start[i], end[i]):
-                j = nbr[q]
+            for q in range(rows.start[i], rows.end[i]):
+                j = rows.j[q]
                 kind = info[j].kind
                 pid = info[j].id
                 if pid < id_range and (kind == WALL or kind == DUMMY) and \

@@ -43,6 +43,8 @@ cover the step's C d.
 
 import math
 
+from typing import NamedTuple
+
 import numpy as np
 import taichi as ti
 
@@ -535,6 +537,21 @@ def _padded(n: ti.i32, count: ti.template(), width: ti.i32, start: ti.template()
 PAIR_CHECK_SHARE = 0.02
 
 
+class Rows(NamedTuple):
+    """The neighbour rows as kernels read them (a ``ti.template()`` argument): row i is
+    ``j[start[i] .. end[i]-1]``, its near part (within ``r_near``) ``j[start[i] .. near_end[i]-1]``;
+    ``room[i]`` is where row i starts in an array laid out by rows (the compact CSR offsets).
+
+    A NamedTuple of fields, so Taichi keys a kernel compiled for it by the fields themselves:
+    a view taken after the list reallocated a field compiles for the new one."""
+
+    start: object
+    near_end: object
+    end: object
+    j: object
+    room: object
+
+
 class NeighborList:
     """Neighbour rows within ``r_list``; grows on overflow.
 
@@ -569,6 +586,11 @@ class NeighborList:
     def j(self):
         """The field the rows' entries are read from: the compact CSR slots, or the padding."""
         return self._compact_j if self.split else self.pad
+
+    @property
+    def rows(self) -> Rows:
+        """The rows of the last build, for kernels (:class:`Rows`)."""
+        return Rows(self.start, self.near_end, self.end, self.j, self.offsets)
 
     def _alloc_rows(self):
         fb = ti.FieldsBuilder()

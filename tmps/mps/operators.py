@@ -74,13 +74,13 @@ def relative_density(kind, ratio):
 
 
 @ti.func
-def _density_sum(dyn, nb_j, xi, k0, k1, re_n):
+def _density_sum(dyn, rows: ti.template(), xi, k0, k1, re_n):
     """(sum_j w(|r_ij|), the number of j with w > 0) over slots k0 .. k1-1 of a neighbour row
     (eq. 5, radius re_n)."""
     s = 0.0
     c = 0
     for k in range(k0, k1):
-        w = weight_sq((dyn[nb_j[k]].x - xi).norm_sqr(), re_n)
+        w = weight_sq((dyn[rows.j[k]].x - xi).norm_sqr(), re_n)
         s += w
         c += ti.select(w > 0.0, 1, 0)
     return s, c
@@ -113,8 +113,7 @@ def _in_laplacian(info, i, j, slip: ti.template()):
 
 
 @ti.kernel
-def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                      nb_end: ti.template(), nb_stop: ti.template(), nb_j: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
+def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
                       dt: float, acc: ti.template(), density: ti.template(), re_n: float, n0: float, beta: float,
                       count_min: float, nd: ti.template(), surface: ti.template(), slip: ti.template()):
     """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid and solid).
@@ -130,7 +129,7 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
 
     With ``density`` the same pass over the rows also takes the number density n^k and the
     free-surface flags of :func:`number_density` at the start positions (the mixed source reads
-    them there): the same sums over the same near part of each row (slots before ``nb_end``),
+    them there): the same sums over the same near part of each row (slots before ``rows.near_end``),
     one read of the rows instead of two; the Laplacian's far part (its 3.1 d default) follows
     in a loop of its own, so no entry pays a branch for the density. Peer tank, step 60, best
     of 40 against the two kernels: 1.10x with the 2.1 d Laplacian, 0.98x with 3.1 d.
@@ -146,27 +145,27 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
             vi = dyn[i].v
             lap = ti.Vector([0.0, 0.0, 0.0])
             if visc_coef != 0.0:  # an inviscid run (nu = 0) skips the pair loop
-                k_far = nb_start[i]
+                k_far = rows.start[i]
                 if ti.static(density):  # the near part: both sums; the far part lies beyond re_n
-                    k_far = nb_end[i]
-                    for k in range(nb_start[i], k_far):
-                        j = nb_j[k]
+                    k_far = rows.near_end[i]
+                    for k in range(rows.start[i], k_far):
+                        j = rows.j[k]
                         r2 = (dyn[j].x - xi).norm_sqr()
                         w = weight_sq(r2, re_n)
                         s += w
                         c += ti.select(w > 0.0, 1, 0)
                         if _in_laplacian(info, i, j, slip):
                             lap += (dyn[j].v - vi) * weight_sq(r2, re_lap)
-                for k in range(k_far, nb_stop[i]):
-                    j = nb_j[k]
+                for k in range(k_far, rows.end[i]):
+                    j = rows.j[k]
                     if _in_laplacian(info, i, j, slip):
                         lap += (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
             elif ti.static(density):
-                s, c = _density_sum(dyn, nb_j, xi, nb_start[i], nb_end[i], re_n)
+                s, c = _density_sum(dyn, rows, xi, rows.start[i], rows.near_end[i], re_n)
             a = visc_coef * lap + ti.cast(g, float)
         elif ti.static(density):
             if in_solve(ki):
-                s, c = _density_sum(dyn, nb_j, xi, nb_start[i], nb_end[i], re_n)
+                s, c = _density_sum(dyn, rows, xi, rows.start[i], rows.near_end[i], re_n)
         acc[i] = a
         if ti.static(density):
             nd[i] = s
@@ -179,8 +178,7 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
 
 
 @ti.kernel
-def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-              nb_end: ti.template(), nb_j: ti.template(), dist: float, restitution: float, ratio: float, dt: float,
+def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), dist: float, restitution: float, ratio: float, dt: float,
               dv: ti.template()):
     """K&O collision: pairs closer than ``dist`` that still approach exchange the
     normal momentum (1 + e) m_j / (m_i + m_j) of their relative velocity; a
@@ -203,8 +201,8 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
             xi = dyn[i].x
             vi = dyn[i].v
             mi = relative_density(ki, ratio)
-            for k in range(nb_start[i], nb_end[i]):
-                j = nb_j[k]
+            for k in range(rows.start[i], rows.near_end[i]):
+                j = rows.j[k]
                 rij = dyn[j].x - xi
                 r2 = rij.norm_sqr()
                 if 0.0 < r2 < d2:
@@ -228,7 +226,7 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.t
 
 
 @ti.func
-def nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d):
+def nearest_face(dyn, info, rows: ti.template(), i, d):
     """(h, n, v) of the wall or dummy particle j within WALL_GUARD_REACH (1.5) d of particle i with
     the smallest height h = (x_i - x_j) . n_j along its normal, and its velocity (a moving wall: the inflow's piston);
     (d/2, 0, 0) when none is lower than d/2."""
@@ -236,8 +234,8 @@ def nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d):
     hmin = 0.5 * d
     nrm = ti.Vector([0.0, 0.0, 0.0])
     vw = ti.Vector([0.0, 0.0, 0.0])
-    for k in range(nb_start[i], nb_end[i]):
-        j = nb_j[k]
+    for k in range(rows.start[i], rows.near_end[i]):
+        j = rows.j[k]
         if info[j].kind == WALL or info[j].kind == DUMMY:
             rij = xi - dyn[j].x
             if rij.norm_sqr() < (WALL_GUARD_REACH * d) ** 2:
@@ -250,8 +248,7 @@ def nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d):
 
 
 @ti.kernel
-def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                 nb_end: ti.template(), nb_j: ti.template(), d: float, restitution: float):
+def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), d: float, restitution: float):
     """No-penetration guard on the wall face, using the wall particles' normals.
 
     Wall particle centres sit d/2 behind the wall face, so a fluid particle
@@ -268,7 +265,7 @@ def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: t
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         if info[i].kind == FLUID:
-            hmin, nrm, vw = nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d)
+            hmin, nrm, vw = nearest_face(dyn, info, rows, i, d)
             if hmin < 0.5 * d:
                 dyn[i].x += (0.5 * d - hmin) * nrm
                 vn = (dyn[i].v - vw).dot(nrm)
@@ -277,8 +274,7 @@ def wall_contact(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: t
 
 
 @ti.kernel
-def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                   nb_end: ti.template(), nb_j: ti.template(), re_n: float, n0: float, beta: float,
+def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), re_n: float, n0: float, beta: float,
                    count_min: float, nd: ti.template(), surface: ti.template()):
     """n_i over all kinds; free surface (fluid and wall) where :func:`_surface_flag` says so."""
     for k_ in range(n):
@@ -287,14 +283,13 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start:
         c = 0
         ki = info[i].kind
         if in_solve(ki):
-            s, c = _density_sum(dyn, nb_j, dyn[i].x, nb_start[i], nb_end[i], re_n)
+            s, c = _density_sum(dyn, rows, dyn[i].x, rows.start[i], rows.near_end[i], re_n)
         nd[i] = s
         surface[i] = _surface_flag(ki, s, c, beta, n0, count_min)
 
 
 @ti.kernel
-def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-                      nb_end: ti.template(), nb_j: ti.template(), re_n: float, n0: float, form: ti.template(),
+def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), re_n: float, n0: float, form: ti.template(),
                       grad: ti.template(), r_floor: float):
     """<grad p>_i of the fluid particles (eq. 7), times D0 / n0, in one of two forms.
 
@@ -335,8 +330,8 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_sta
             pi = dyn[i].p
             pref = pi
             qsum = ti.Vector([0.0, 0.0, 0.0])
-            for k in range(nb_start[i], nb_end[i]):
-                j = nb_j[k]
+            for k in range(rows.start[i], rows.near_end[i]):
+                j = rows.j[k]
                 if in_solve(info[j].kind):
                     rij = dyn[j].x - xi
                     r2 = rij.norm_sqr()

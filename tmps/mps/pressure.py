@@ -85,7 +85,7 @@ DOT_BLOCKS = 8192
 
 
 @ti.kernel
-def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), nb_count: ti.template(),
+def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), row_count: ti.template(),
                  flag: ti.template()):
     """The unknowns: particles in the solve, not on the free surface, with a neighbour row. A wall
     particle's surface flag may come from the rows of the step's start and the matrix from rows
@@ -93,13 +93,13 @@ def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), nb_coun
     as an unknown it would be a row of its own the others' entries to it do not mirror."""
     for i in range(n):
         flag[i] = 0
-        if in_solve(info[i].kind) and surface[i] == 0 and nb_count[i] > 0:
+        if in_solve(info[i].kind) and surface[i] == 0 and row_count[i] > 0:
             flag[i] = 1
 
 
 @ti.kernel
 def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
-              nb_start: ti.template(), nb_end: ti.template(), nb_j: ti.template(), nb_room: ti.template(),
+              rows: ti.template(),
               flag: ti.template(), slot: ti.template(),
               re_lap: float, re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float,
               alpha_rate: float, gamma: float, ratio: float, diag: ti.template(), rhs: ti.template(),
@@ -107,7 +107,7 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
               mval: ti.template()) -> ti.i32:
     """One pass over the solved particles (``flag``): particle i is unknown k = slot[i]; its entries
     (columns slot[j], a subset of its neighbours) go to the first ``mcount[k]`` slots of its
-    neighbour row's room, from ``rstart[k] = nb_room[i]`` (the list's compact ``offsets``);
+    neighbour row's room, from ``rstart[k] = rows.room[i]`` (the list's compact ``offsets``);
     returns the entry count."""
     nnz = 0
     for k_ in range(n):
@@ -115,15 +115,15 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
         if flag[i] != 0:
             k = slot[i]
             m = 0
-            base = nb_room[i]
+            base = rows.room[i]
             xi = dyn[i].x
             dg = alpha * rho / (dt * dt)
             div = 0.0
             ri = relative_density(info[i].kind, ratio)
             vi = dyn[i].v
             r_out = ti.max(re_lap, re_n) if ti.static(mixed) else re_lap
-            for kk in range(nb_start[i], nb_end[i]):
-                j = nb_j[kk]
+            for kk in range(rows.start[i], rows.end[i]):
+                j = rows.j[kk]
                 kj = info[j].kind
                 if in_solve(kj):
                     rij = dyn[j].x - xi
@@ -462,8 +462,7 @@ class PressureSolver:
         self.rows = rows = int(self.slot[p.n])
         rate = num.compressibility_form == "rate"
         alpha = 0.0 if (rate and first) else num.compressibility
-        nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, nl.start, nl.end, nl.j,
-                            nl.offsets, self.flag,
+        nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, nl.rows, self.flag,
                             self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, alpha,
                             alpha if rate else 0.0,
                             num.relaxation, ratio, self.diag, self.rhs, self.rstart, self.mcount,

@@ -303,8 +303,7 @@ def gravel_pair(dyn, info, i, j, dist):
 
 
 @ti.kernel
-def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-            nb_end: ti.template(), nb_j: ti.template(), binfo: ti.template(), work: ti.template(), dist: float,
+def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), binfo: ti.template(), work: ti.template(), dist: float,
             restitution: float, m_p: float, dv: ti.template()):
     """Gravel-gravel: approaching solid pairs of two bodies closer than ``dist`` exchange the
     two-body impulse (1 + e) mu v_n, shared over the body's approaching pairs."""
@@ -312,16 +311,16 @@ def collide(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(),
         work[b].pairs = 0
     for i in range(n):
         if info[i].kind == SOLID:
-            for k in range(nb_start[i], nb_end[i]):
-                vn, _ = gravel_pair(dyn, info, i, nb_j[k], dist)
+            for k in range(rows.start[i], rows.near_end[i]):
+                vn, _ = gravel_pair(dyn, info, i, rows.j[k], dist)
                 if vn > 0.0:
                     work[info[i].body].pairs += 1
     for i in range(n):
         dvi = ti.Vector([0.0, 0.0, 0.0])
         if info[i].kind == SOLID:
             a = info[i].body
-            for k in range(nb_start[i], nb_end[i]):
-                j = nb_j[k]
+            for k in range(rows.start[i], rows.near_end[i]):
+                j = rows.j[k]
                 vn, e = gravel_pair(dyn, info, i, j, dist)
                 if vn > 0.0:
                     ma, mb = binfo[a].mass, binfo[info[j].body].mass
@@ -381,8 +380,7 @@ def rigidify(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti
 
 
 @ti.kernel
-def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-          nb_end: ti.template(), nb_j: ti.template(), state: ti.template(), binfo: ti.template(),
+def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), state: ti.template(), binfo: ti.template(),
           table: ti.template(), width: ti.i32, log: ti.template(), dist: float, alpha: float, t: float,
           d: float, dt: float):
     """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it."""
@@ -397,8 +395,8 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti
             for m in range(binfo[b].count):
                 i = table[b * width + m]
                 xi = rigid_position(state, info, i)
-                for k in range(nb_start[i], nb_end[i]):
-                    j = nb_j[k]
+                for k in range(rows.start[i], rows.near_end[i]):
+                    j = rows.j[k]
                     if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
                         normal += info[j].normal
                         contacts += 1
@@ -445,8 +443,7 @@ def integrate(nbodies: ti.i32, state: ti.template(), binfo: ti.template(), dt: f
 
 
 @ti.kernel
-def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(),
-          nb_end: ti.template(), nb_j: ti.template(), state: ti.template(), binfo: ti.template(),
+def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), state: ti.template(), binfo: ti.template(),
           table: ti.template(), width: ti.i32, d: float):
     """Solid particles follow their body; then the wall guard (no particle centre less than
     d/2 above a wall particle's face plane, the fluid's rule)."""
@@ -462,7 +459,7 @@ def place(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), n
             push_dir = ti.Vector([0.0, 0.0, 0.0])
             for m in range(binfo[b].count):
                 i = table[b * width + m]
-                hmin, nrm, _vw = nearest_face(dyn, info, nb_start, nb_end, nb_j, i, d)
+                hmin, nrm, _vw = nearest_face(dyn, info, rows, i, d)
                 if hmin < 0.5 * d:
                     push = ti.max(push, 0.5 * d - hmin)
                     push_dir += (0.5 * d - hmin) * nrm
@@ -547,16 +544,15 @@ def set_bodies(start: ti.i32, m: ti.i32, c: ti.types.ndarray(), q: ti.types.ndar
 
 
 @ti.kernel
-def overlap(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.template(), nb_end: ti.template(),
-            nb_j: ti.template(), d: float) -> ti.types.vector(3, ti.i32):
+def overlap(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), d: float) -> ti.types.vector(3, ti.i32):
     """(pairs too close, first solid particle, its partner) for the placement check: a solid particle
     closer than 0.9 d to a wall, dummy or another body's particle, or than 0.5 d to a fluid one."""
     bad = 0
     first = n
     for i in range(n):
         if info[i].kind == SOLID:
-            for k in range(nb_start[i], nb_end[i]):
-                j = nb_j[k]
+            for k in range(rows.start[i], rows.near_end[i]):
+                j = rows.j[k]
                 lim = 0.9 * d
                 if info[j].kind == FLUID:
                     lim = 0.5 * d
@@ -567,8 +563,8 @@ def overlap(n: ti.i32, dyn: ti.template(), info: ti.template(), nb_start: ti.tem
     partner = -1
     for i in range(n):
         if i == first:
-            for k in range(nb_start[i], nb_end[i]):
-                j = nb_j[k]
+            for k in range(rows.start[i], rows.near_end[i]):
+                j = rows.j[k]
                 lim = 0.9 * d
                 if info[j].kind == FLUID:
                     lim = 0.5 * d
