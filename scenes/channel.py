@@ -44,7 +44,8 @@ Run time on 2 CPU cores: ``ci`` (0.3 m wide, 1.5 m long, d = 2 cm, 23,616
 particles, 1 s) 67-84 s; ``fine`` (full width, 3 m, 94,815 particles, 10 s) 42-47 min;
 ``paper`` (10.3 m, about 320,000 particles at the start: the paper says about 400,000; 10 s)
 0.70 s a step, about 2 h projected (``tmps bench channel``): meant for a GPU. At the default
-abrasion.alpha the bed wears pits deeper than the layers below it (docs/channel.md).
+abrasion.alpha (0.1 s/(kg m)) the ``ci`` bed's deepest point wears 0.28 d in its 1 s; at the
+paper's 2.0 read in SI units it wears pits deeper than the layers below them (docs/channel.md).
 """
 
 import math

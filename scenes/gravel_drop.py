@@ -31,8 +31,8 @@ Run time on 2 CPU cores: ``ci`` (class 1, d = 1 cm, 0.3 s) about 20 s; ``fine``
 ``class81`` about a minute; ``hard`` (an 81-particle gravel from 0.5 m
 through 6 cm of water, d = 2 cm) about a minute. ``hard`` keeps its bed
 fixed: its 3 m/s impact carries an impulse of about 8 kg m/s, which eq. 13
-at the paper's alpha_abr = 2.0 turns into 16 d of wear in one impact, deeper
-than the box (the run would stop with "the bed wore through the domain box").
+at the paper's alpha_abr = 2.0 s/(kg m) turns into 16 d of wear in one impact,
+deeper than the box (0.8 d at the default 0.1).
 """
 
 from dataclasses import dataclass

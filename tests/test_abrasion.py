@@ -39,22 +39,24 @@ def _hit(impulses, cls=8, **numerics):
             bodies.info.cls[k] = cls
             bodies.log.hit[k] = int(np.nonzero(ids == centre)[0][0])  # the hit particle's array index
             bodies.log.impulse[k] = J
+            bodies.log.closed[k], bodies.log.event_impulse[k] = 1, bodies.log.impulse[k]  # a collision closes
+            bodies.log.event_hit[k] = int(ids[bodies.log.hit[k]])  # on the wall particle it hit (id)
         bodies.used = len(impulses)
         ab = sim.cfg.abrasion
-        bed.apply(parts, bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        bed.apply(parts, bodies, ab, D)
         out = bed.to_numpy()
         a = parts.to_numpy(("x", "id", "normal"))
         order = np.argsort(a["id"])
         out["particles"], out["normals"] = a["x"][order], a["normal"][order]
         out["members"] = bed.members.to_numpy()[:bed.slots]
-    out["x_start"], out["centre"] = x, centre
+    out["x_start"], out["centre"], out["alpha"] = x, centre, ab.alpha
     return out
 
 
 def test_single_impact_footprint_follows_eq_14():
     J = 0.05  # kg m/s
     out = _hit([J])
-    peak = 2.0 * J * D  # eq. 13: alpha_abr M |u' - u| d
+    peak = out["alpha"] * J * D  # eq. 13: alpha_abr M |u' - u| d
     r = np.linalg.norm(out["x0"] - out["x0"][out["centre"]], axis=1) / D
     expect = np.where(r <= 3.1, peak * np.exp(-0.5 * r * r), 0.0)
     # the footprint is eq. 14 to round-off, including the cut-off: r = 3 d is in, r = sqrt(10) d out
@@ -72,7 +74,7 @@ def test_footprint_reaches_past_a_short_neighbour_list():
     J = 0.05
     out = _hit([J], re_laplacian=2.1)
     r = np.linalg.norm(out["x0"] - out["x0"][out["centre"]], axis=1) / D
-    expect = np.where(r <= 3.1, 2.0 * J * D * np.exp(-0.5 * r * r), 0.0)
+    expect = np.where(r <= 3.1, out["alpha"] * J * D * np.exp(-0.5 * r * r), 0.0)
     assert np.allclose(out["wear"], expect, rtol=1e-12, atol=1e-18)
     assert np.sum((r > 2.3) & (out["wear"] > 0)) == np.sum((r > 2.3) & (r <= 3.1))  # the slots past 2.3 d
 
@@ -105,10 +107,10 @@ def test_double_impulse_doubles_the_wear_and_classes_sum_to_total():
     assert both["class_impulse"][abrasion.CLASS_INDEX[32]] == pytest.approx(0.1)
 
 
-def test_a_contact_of_several_steps_is_one_contact_and_as_many_impacts():
-    # the paper's Fig. 7 counts collisions: a gravel in touch over consecutive steps makes one contact
-    # (bodies.repel flags the step a contact begins) and one impact a step; the mean impulse per
-    # contact is the contact's whole impulse
+def test_a_collision_of_several_steps_wears_once_by_its_whole_impulse():
+    # eq. 13 is the impulse of a collision, M |u' - u| from its first touch to the end of its
+    # rebound: a collision of three steps of repulsion wears once, when it closes, by the sum of
+    # the three; the steps of contact are booked apart (Fig. 7 per collision and per step)
     from tmps.bed.abrasion import bed_summary
 
     lay = _bed_layout()
@@ -116,16 +118,52 @@ def test_a_contact_of_several_steps_is_one_contact_and_as_many_impacts():
     with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
         parts, bodies, bed = sim.particles, sim.bodies, sim.bed
         ids = parts.to_numpy(("id",))["id"]
+        at = int(np.nonzero(ids == centre)[0][0])
         bodies.info.alive[0], bodies.info.cls[0], bodies.used = 1, 8, 1
         ab = sim.cfg.abrasion
-        for started, J in ((1, 0.01), (0, 0.02), (0, 0.03), (1, 0.04)):  # a contact of 3 steps, then one of 1
-            bodies.log.hit[0] = int(np.nonzero(ids == centre)[0][0])
-            bodies.log.impulse[0], bodies.log.started[0] = J, started
-            bed.apply(parts, bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        peaks = []
+        # (repulsion impulse this step, the collision closes this step with this impulse)
+        for J, closed in ((0.01, 0.0), (0.02, 0.0), (0.03, 0.0), (0.0, 0.06), (0.04, 0.0), (0.0, 0.04)):
+            bodies.log.hit[0] = at if J > 0 else -1
+            bodies.log.impulse[0] = J
+            bodies.log.closed[0], bodies.log.event_impulse[0], bodies.log.event_hit[0] = int(closed > 0), closed, centre
+            bed.apply(parts, bodies, ab, D)
+            peaks.append(float(bed.to_numpy()["wear"][centre]))
         s = bed_summary(bed.to_numpy(), D)["classes"]["8"]
+    # nothing wears while the collision goes on; each wears alpha_abr J d once, when it closes
+    assert peaks[:3] == [0.0, 0.0, 0.0] and peaks[4] == peaks[3]
+    assert peaks[3] == pytest.approx(ab.alpha * 0.06 * D, rel=1e-12)
+    assert peaks[5] == pytest.approx(ab.alpha * 0.10 * D, rel=1e-12)
     assert (s["impacts"], s["contacts"]) == (4, 2)
     assert s["mean_impulse"] == pytest.approx(0.10 / 4, rel=1e-12)
     assert s["mean_impulse_per_contact"] == pytest.approx(0.10 / 2, rel=1e-12)
+
+
+def test_energy_model_wears_sklar_and_dietrichs_volume():
+    # abrasion.model = energy: one collision of a gravel of mass M that began at normal velocity
+    # u_n erodes F (1/2) M u_n^2 / eps_v, eps_v = k_v sigma_T^2 / (2 Y), spread by eq. 14: the
+    # bed's worn volume (sum of wear times d^2) is that volume to round-off
+    from tmps.bed.abrasion import volumetric_energy
+
+    lay = _bed_layout()
+    centre = (M * M) // 2
+    mass, un = 0.17, -0.8  # kg, m/s
+    cfg = make_cfg(numerics={"spacing": D}, abrasion={"model": "energy", "time_factor": 7200.0})
+    with Simulation(cfg, lay) as sim:
+        parts, bodies, bed, ab = sim.particles, sim.bodies, sim.bed, sim.cfg.abrasion
+        bodies.info.alive[0], bodies.info.cls[0], bodies.info.mass[0], bodies.used = 1, 81, mass, 1
+        bodies.log.closed[0], bodies.log.event_impulse[0], bodies.log.event_un[0] = 1, 0.3, un
+        bodies.log.event_hit[0] = centre
+        bed.apply(parts, bodies, ab, D)
+        out = bed.to_numpy()
+    eps_v = ab.abrasion_coefficient * ab.tensile_strength ** 2 / (2 * ab.youngs_modulus)
+    assert volumetric_energy(ab) == pytest.approx(eps_v, rel=1e-15)
+    want = ab.time_factor * 0.5 * mass * un * un / eps_v
+    assert D * D * out["wear"].sum() == pytest.approx(want, rel=1e-12)
+    # the footprint's shape is eq. 14's, its peak at the collision's wall particle
+    r = np.linalg.norm(out["x0"] - out["x0"][centre], axis=1) / D
+    shape = np.where(r <= 3.1, np.exp(-0.5 * r * r), 0.0)
+    assert np.allclose(out["wear"], out["wear"][centre] * shape, rtol=1e-12, atol=1e-18)
 
 
 def test_no_impact_no_wear():
@@ -187,7 +225,8 @@ def test_stream_of_impacts_keeps_the_bed_valid():
     rng = np.random.default_rng(7)
     centre = (M * M) // 2
     spots = centre + np.array([-M - 1, -M, -M + 1, -1, 0, 1, M - 1, M, M + 1])
-    with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
+    # the paper's alpha_abr = 2 s/(kg m): the deep crater the bed's mechanics must survive
+    with Simulation(make_cfg(numerics={"spacing": D}, abrasion={"alpha": 2.0}), lay) as sim:
         parts, bodies, bed, ab = sim.particles, sim.bodies, sim.bed, sim.cfg.abrasion
         ids = parts.to_numpy(("id",))["id"]
         index = np.argsort(ids)  # particle id -> array index (nothing reorders here)
@@ -197,7 +236,9 @@ def test_stream_of_impacts_keeps_the_bed_valid():
         for k in range(3000):
             bodies.log.hit[0] = int(index[spots[rng.integers(len(spots))]])
             bodies.log.impulse[0] = 4e-3 * rng.uniform(0.5, 1.5)  # peak 0.008 d per impact
-            bed.apply(parts, bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+            bodies.log.closed[0], bodies.log.event_impulse[0] = 1, bodies.log.impulse[0]  # a collision closes
+            bodies.log.event_hit[0] = int(ids[bodies.log.hit[0]])  # on the wall particle it hit (id)
+            bed.apply(parts, bodies, ab, D)
         state = bed.to_numpy()
         x = parts.to_numpy(("x", "id"))
         x = x["x"][np.argsort(x["id"])]
@@ -223,9 +264,11 @@ def test_bed_survives_checkpoint_and_restore(tmp_path):
         sim.bodies.info.cls[0] = 32
         sim.bodies.log.hit[0] = int(np.nonzero(ids == (M * M) // 2 + 3)[0][0])
         sim.bodies.log.impulse[0] = 0.05
+        sim.bodies.log.closed[0], sim.bodies.log.event_impulse[0] = 1, sim.bodies.log.impulse[0]  # a collision closes
+        sim.bodies.log.event_hit[0] = int(ids[sim.bodies.log.hit[0]])  # on the wall particle it hit (id)
         sim.bodies.used = 1
         ab = cfg.abrasion
-        sim.bed.apply(sim.particles, sim.bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        sim.bed.apply(sim.particles, sim.bodies, ab, D)
         sim.bodies.used = 0
         before = sim.bed.to_numpy()
         path = checkpoint.save(tmp_path, sim, {}, keep=1)
@@ -246,7 +289,8 @@ def test_wearing_through_the_box_stops_the_run():
     from tmps.step import _bed_guard, _pit_hint
 
     lay = _bed_layout()  # the box ends 0.085 m = 8.5 d below the bed's dummies
-    with Simulation(make_cfg(numerics={"spacing": D}), lay) as sim:
+    # the paper's alpha_abr = 2 s/(kg m), read in SI units: centimetres a collision
+    with Simulation(make_cfg(numerics={"spacing": D}, abrasion={"alpha": 2.0}), lay) as sim:
         ids = sim.particles.to_numpy(("id",))["id"]
         sim.bodies.info.alive[0] = 1
         sim.bodies.info.cls[0] = 81
@@ -254,14 +298,16 @@ def test_wearing_through_the_box_stops_the_run():
         ab = sim.cfg.abrasion
         # 4 kg m/s -> 2.0 x 4 x d = 8 d: still inside; a second impact passes the box
         sim.bodies.log.impulse[0] = 4.0
+        sim.bodies.log.closed[0], sim.bodies.log.event_impulse[0] = 1, sim.bodies.log.impulse[0]  # a collision closes
+        sim.bodies.log.event_hit[0] = int(ids[sim.bodies.log.hit[0]])  # on the wall particle it hit (id)
         sim.bodies.used = 1
         assert _pit_hint(sim) == ""  # an unworn bed is no way out of the domain
-        sim.bed.apply(sim.particles, sim.bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        sim.bed.apply(sim.particles, sim.bodies, ab, D)
         _bed_guard(sim)
-        # a pit 8 d deep: particles that leave the domain now are told of it (the channel's fine
-        # preset stopped so at t = 1.47 s once, a column worn 10 d by t = 1.0 s, 2026-12-18)
+        # a pit 8 d deep: particles that leave the domain now are told of it (a channel run at
+        # that alpha stopped so once, a column worn 10 d by t = 1.0 s)
         assert "worn 8 d" in _pit_hint(sim) and "abrasion.alpha = 2" in _pit_hint(sim)
-        sim.bed.apply(sim.particles, sim.bodies, ab.alpha, ab.radius * D, ab.frame_radius * D, D)
+        sim.bed.apply(sim.particles, sim.bodies, ab, D)
         with pytest.raises(StabilityError, match=r"bed wore through the domain box.*abrasion.alpha"):
             _bed_guard(sim)
 
@@ -315,7 +361,9 @@ def test_a_stream_of_gravel_on_one_spot_keeps_the_bed_valid():
                  bed_uv=uv, feeder=feeder, sinks=[((L, -1.0, -1.0), (9.0, 9.0, 9.0))], spare_bodies=700,
                  spare_particles=700)
     th = math.atan(slope)
-    cfg = make_cfg(numerics={"spacing": d}, physics={"gravity": [9.81 * math.sin(th), 0, -9.81 * math.cos(th)]})
+    # the paper's alpha_abr = 2 s/(kg m): wear past a spacing, the hard case for the columns and mesh
+    cfg = make_cfg(numerics={"spacing": d}, physics={"gravity": [9.81 * math.sin(th), 0, -9.81 * math.cos(th)]},
+                   abrasion={"alpha": 2.0})
     lowest = np.inf
     with Simulation(cfg, lay) as sim:
         while sim.t < 8.0 and sim.bed.impacts.to_numpy().sum() < 2000:
@@ -329,15 +377,16 @@ def test_a_stream_of_gravel_on_one_spot_keeps_the_bed_valid():
         a = sim.particles.to_numpy(("x", "id"))
         x = a["x"][np.argsort(a["id"])][:n_wall]
     hits = state["impacts"]
-    assert hits.sum() >= 2000, hits.sum()  # thousands of impacts ...
-    # ... on one spot: the deepest wear under the entry point (the first, hardest impacts; measured
-    # 1.3 d) and most impacts within 5 d of it, where the first rebounds land (measured 64 %; the rest
-    # slide and bounce downslope; the bounces differ from run to run with the order of the atomics)
+    assert hits.sum() >= 2000, hits.sum()  # thousands of collisions ...
+    # ... the deepest wear under the entry point, where the first and hardest collisions land
+    # (a fall of 3 cm at 0.5 m/s; measured 3.1 d), and downslope, where the gravel arrives after
+    # bouncing and sliding with less normal speed, less: the deepest beyond 10 d from the entry at
+    # most half the entry's (measured 0.72 d, a quarter; the bounces differ from run to run)
     entry = np.array([0.05, 0.5 * W])
     assert np.linalg.norm(state["x0"][np.argmax(state["wear"]), :2] - entry) <= d + 1e-12
     assert state["wear"].max() > d
     r = np.linalg.norm(state["x0"][:, :2] - entry, axis=1)
-    assert hits[r <= 5 * d].sum() > 0.5 * hits.sum()
+    assert state["wear"][r > 10 * d].max() < 0.5 * state["wear"].max()
     f = bedmesh.oriented_faces(state["uv"], state["x0"], state["n0"])
     q = bedmesh.quality(state["x"], f, state["n0"])
     assert q["flipped"] == 0 and q["degenerate"] == 0
@@ -345,3 +394,26 @@ def test_a_stream_of_gravel_on_one_spot_keeps_the_bed_valid():
     assert np.allclose(x[:m] - x[m:2 * m], [0, 0, d], atol=1e-12) and np.allclose(x[m:2 * m] - x[2 * m:3 * m], [0, 0, d], atol=1e-12)
     # no gravel centre below the worn bed face at the spot (the face is d/2 above the surface particles)
     assert lowest > -state["wear"].max() - 1e-9, (lowest, state["wear"].max())
+
+
+@pytest.mark.slow
+def test_a_gravel_resting_on_the_bed_wears_it_no_more():
+    # a class-8 gravel set down on the bed in still water settles within a few tenths of a second
+    # (it rattles first: measured 95 collisions in 0.45 s, each of its small rebounds one); once it
+    # rests, its steps of contact go on (the repulsion holds it up every step) but open no
+    # collision, so the bed's wear stays as it is to the bit
+    from tmps.app import scene
+
+    sc = scene.load("gravel_drop")
+    cfg = sc.config("class8", [{"scene": {"release_height": 0.0, "depth": 0.08}, "run": {"t_end": 0.8}}])
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        while sim.t < 0.55:
+            sim.advance()
+        before = sim.bed.to_numpy()
+        while sim.t < 0.8:
+            sim.advance()
+        after = sim.bed.to_numpy()
+    steps = int(after["class_impacts"].sum() - before["class_impacts"].sum())
+    assert steps > 200  # in contact nearly every one of the 250 steps
+    assert after["class_contacts"].sum() == before["class_contacts"].sum()
+    assert np.array_equal(after["wear"], before["wear"]) and before["wear"].max() > 0

@@ -320,3 +320,37 @@ def test_outflow_deletes_gravel_with_its_particles_and_compacts():
         tab = sim.bodies.table()
         assert tab["id"].tolist() == [1, 2] and (sim.particles.to_numpy(("kind",))["kind"] == 3).sum() == 40
         assert abs(tab["c"][1][2] + 0.001) < 1e-12  # it moved with its own velocity: 1 m/s for 1 ms
+
+
+@pytest.mark.slow
+def test_calibrate_abrasion_hits_its_target_depth_on_a_run_it_did_not_see(tmp_path, capsys):
+    # tmps calibrate abrasion scales abrasion.alpha by target / measured from one run; a second
+    # run at that alpha (which the calibration never saw) reaches the target within 5 %: the wear
+    # is linear in alpha while it is far below a spacing, so the gravel's path does not change
+    from tmps import cli
+    from tmps.app import runner, scene
+    from tmps.app.calibrate import abrasion_for
+
+    sc = scene.load("gravel_drop")
+    first = sc.config("ci", [{"output": {"vtu": False}}])
+    runner.run(sc, first, tmp_path / "a", progress=False)
+    target = 0.25 * abrasion_for(tmp_path / "a", 1.0)["mean_mm"]  # mm: a quarter of what the run wore
+    cal = abrasion_for(tmp_path / "a", target)
+    assert cal["key"] == "abrasion.alpha" and cal["linear"] and cal["mean_mm"] > 0
+    assert cli.main(["calibrate", "abrasion", str(tmp_path / "a"), "--target-depth", repr(target)]) == 0
+    assert f"abrasion.alpha = {cal['value']:.4g}" in capsys.readouterr().out
+    second = sc.config("ci", [{"output": {"vtu": False}, "abrasion": {"alpha": cal["value"]}}])
+    runner.run(sc, second, tmp_path / "b", progress=False)
+    with np.load(tmp_path / "b" / "bed" / "final.npz") as bed:
+        mean_mm = 1e3 * float(bed["wear"].mean())
+    assert mean_mm == pytest.approx(target, rel=0.05)
+
+
+def test_calibrate_abrasion_refuses_bad_input_in_one_line(tmp_path, capsys):
+    from tmps import cli
+
+    assert cli.main(["calibrate", "abrasion", str(tmp_path), "--target-depth", "1"]) == 2
+    assert "no run.json" in capsys.readouterr().err
+    assert cli.main(["calibrate", "abrasion", str(tmp_path), "--target-depth", "1", "--window", "2,1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "X0 < X1" in err[0]

@@ -132,10 +132,29 @@ class Solid:
 
 @dataclass(frozen=True)
 class Abrasion:
-    """Bed wear by gravel impacts (the paper's section 2(3)); acts where the scene marks the bed erodible."""
+    """Bed wear by gravel collisions (the paper's section 2(3)); acts where the scene marks the bed erodible.
 
-    alpha: float = param(2.0, "s/(kg m)", 0.0, 1e6,
-                         doc="alpha_abr of eq. 13: wear depth = alpha_abr * impulse * d at the hit wall particle")
+    Once per collision (``tmps.solids.bodies.repel``: from the gravel's first touch, approaching, to
+    the end of its rebound), at the wall particle it began on, a peak depth spread by eq. 14:
+
+    - ``impulse`` (the paper's eq. 13): alpha_abr M |u' - u| d, alpha_abr in s/(kg m) with the
+      impulse in kg m/s and d in m;
+    - ``energy`` (Sklar & Dietrich 2004): the volume F (1/2) M u_n^2 / eps_v, eps_v = k_v
+      sigma_T^2 / (2 Y), u_n the normal velocity it began with and F the time factor (each
+      simulated collision stands for F real ones).
+    """
+
+    model: str = param("impulse", choices=("impulse", "energy"),
+                       doc="impulse: the paper's eq. 13; energy: Sklar & Dietrich's eroded volume")
+    alpha: float = param(0.1, "s/(kg m)", 0.0, 1e6,
+                         doc="alpha_abr of eq. 13: peak wear depth = alpha_abr * M |u' - u| * d per collision")
+    time_factor: float = param(7200.0, "-", 1.0, 1e8,
+                               doc="F: real time a simulated second stands for (the paper: 20 h / 10 s = 7200)")
+    youngs_modulus: float = param(3.0e10, "Pa", 1e8, 1e12, doc="Y of the bed (concrete about 3e10)")
+    tensile_strength: float = param(3.5e6, "Pa", 1e5, 1e8, doc="sigma_T of the bed (concrete 2e6-5e6)")
+    abrasion_coefficient: float = param(1.0e5, "-", 1e2, 1e8,
+                                        doc="k_v (Sklar & Dietrich 2004: about 1e6 for rock; Auel et al. 2017: "
+                                            "about 1e5 for concrete)")
     radius: float = param(3.1, "d", 0.0, 3.4, doc="r_eabr of eq. 14: the Gaussian footprint is cut off here")
     frame_radius: float = param(2.1, "d", 1.0, 3.4,
                                 doc="surface particles within this radius fit the bed's local normal")

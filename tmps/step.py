@@ -94,8 +94,7 @@ def advance(sim, timers: dict | None = None) -> dict:
         mark("gravel")
         if sim.bed is not None:
             ab = sim.cfg.abrasion
-            if sim.bed.apply(p, b, ab.alpha, ab.radius * d.d, ab.frame_radius * d.d,
-                             d.d):                                   # eqs. 13-14: impacts wear the bed
+            if sim.bed.apply(p, b, ab, d.d):                         # eqs. 13-14: collisions wear the bed
                 _bed_guard(sim)                                      # worn past the domain box?
             mark("abrasion")
         if sim.saltation is not None:
@@ -141,8 +140,15 @@ def _bed_guard(sim) -> None:
     raise StabilityError(
         f"the bed wore through the domain box at step {sim.step + 1}, t = {sim.t + sim.dt:.6g} s: the column at "
         f"x0 = {np.round(b['x0'][slot], 4).tolist()} is worn {b['wear'][slot] / d:.3g} d, {over / d:.3g} d past the "
-        f"room below it (eq. 13 wears abrasion.alpha = {ab.alpha:g} x impulse x d per impact); give the scene more "
-        "room below the bed (Layout.lo) or lower abrasion.alpha")
+        f"room below it ({_wear_knob(ab)}); give the scene more room below the bed (Layout.lo) or lower "
+        f"abrasion.{'alpha' if ab.model == 'impulse' else 'time_factor'}")
+
+
+def _wear_knob(ab) -> str:
+    """The wear model's parameter as a user sets it, for the messages below."""
+    if ab.model == "impulse":
+        return f"eq. 13 wears abrasion.alpha = {ab.alpha:g} s/(kg m) x impulse x d per collision"
+    return f"the energy model wears abrasion.time_factor = {ab.time_factor:g} collisions' volume per collision"
 
 
 #: a bed column worn this many spacings is named when particles leave the domain: a pit deeper than
@@ -152,16 +158,17 @@ PIT_HINT_DEPTH = 2.0
 
 def _pit_hint(sim) -> str:
     """The likely way out of the domain when the bed is worn deep: eq. 13 at the paper's
-    abrasion.alpha wears centimetres an impact (docs/channel.md), and water or gravel in a pit
-    deeper than its neighbours' columns leaks out below them."""
+    abrasion.alpha (2 s/(kg m)) wears centimetres a collision (docs/channel.md), and water or gravel
+    in a pit deeper than its neighbours' columns leaks out below them."""
     if sim.bed is None:
         return ""
     d, deep = sim.derived.d, sim.bed.deepest()
     if deep < PIT_HINT_DEPTH * d:
         return ""
-    return (f"; the bed's deepest column is worn {deep / d:.3g} d ({1e3 * deep:.0f} mm, abrasion.alpha = "
-            f"{sim.cfg.abrasion.alpha:g}): a pit deeper than the layers under its neighbours has open sides "
-            "(lower abrasion.alpha)")
+    ab = sim.cfg.abrasion
+    knob = f"abrasion.alpha = {ab.alpha:g}" if ab.model == "impulse" else f"abrasion.time_factor = {ab.time_factor:g}"
+    return (f"; the bed's deepest column is worn {deep / d:.3g} d ({1e3 * deep:.0f} mm, {knob}): a pit deeper than "
+            f"the layers under its neighbours has open sides (lower {knob.split(' = ')[0]})")
 
 
 def _guard(sim, info: dict, bad: int, out: int) -> None:

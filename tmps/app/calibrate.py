@@ -1,4 +1,10 @@
-"""``tmps calibrate restitution``: alpha_res of the wall repulsion from the gravel drop.
+"""``tmps calibrate``: model parameters from runs.
+
+``tmps calibrate abrasion RUN_DIR --target-depth MM``: the wear parameter (abrasion.alpha, or the
+energy model's time factor) that gives a target mean wear, scaled from a finished run
+(:func:`abrasion_for`).
+
+``tmps calibrate restitution``: alpha_res of the wall repulsion from the gravel drop.
 
 The paper's calibration (section 2(2)): a gravel falling in still water
 hits the bed; alpha_res is set so that the restitution coefficient of the
@@ -11,12 +17,16 @@ alpha_res that gives the target e. The table is a record, as ``tmps bench`` writ
 
 from __future__ import annotations
 
+import json
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from tmps import backend
 from tmps.app import scene
+from tmps.errors import TmpsError
 from tmps.io.records import write_record
 from tmps.simulation import Simulation
 from tmps.solids import gravel
@@ -88,4 +98,67 @@ def restitution(args) -> int:
     results, summary = ("runs/bench/records", None) if args.quick else (args.results, args.summary)
     write_record("calibrate_restitution", "Restitution calibration of the wall repulsion (gravel drop in still water)",
                  lines, args.arch, results, summary)  # the command line as given (--target and --quick too)
+    return 0
+
+
+#: a run whose deepest wear passes this many spacings has a bed shaped by its wear, which steers the
+#: gravel (the repulsion and the wall guard act along the worn normals): linearity is not assured
+STEERING_DEPTH = 0.5
+
+
+def abrasion_for(run_dir, target_mm: float, window=None) -> dict:
+    """The wear parameter that gives a mean wear of ``target_mm`` over the bed slots with x in
+    ``window`` (all of them without it), from a finished run's ``bed/final.npz``: wear is linear in
+    ``abrasion.alpha`` (the impulse model) and in ``abrasion.time_factor`` (the energy model) while
+    the worn bed does not steer the gravel, so the value scales by target / measured."""
+    root = Path(run_dir)
+    meta_path, bed_path = root / "run.json", root / "bed" / "final.npz"
+    if not meta_path.is_file():
+        raise TmpsError(f"{root}: not a tmps output folder (no run.json)")
+    if not bed_path.is_file():
+        raise TmpsError(f"{root}: no bed/final.npz (a finished run of a scene with an erodible bed)")
+    if not target_mm > 0:
+        raise TmpsError(f"--target-depth {target_mm}: allowed above 0 mm")
+    meta = json.loads(meta_path.read_text())
+    with np.load(bed_path) as bed:
+        x0, wear = bed["x0"], bed["wear"]
+    inside = np.ones(len(wear), bool) if window is None else (x0[:, 0] >= window[0]) & (x0[:, 0] <= window[1])
+    if not inside.any():
+        raise TmpsError(f"--window {window[0]:g},{window[1]:g}: no bed slot there (the bed spans x = "
+                        f"{x0[:, 0].min():g} .. {x0[:, 0].max():g} m)")
+    mean = float(wear[inside].mean())
+    if mean <= 0:
+        raise TmpsError(f"{root}: no wear in the window, so no value of the wear parameter reaches a target")
+    ab = meta["config"]["abrasion"]
+    key = "alpha" if ab.get("model", "impulse") == "impulse" else "time_factor"
+    d = float(meta["config"]["numerics"]["spacing"])
+    deepest = float(wear.max())
+    return {"key": f"abrasion.{key}", "run_value": float(ab[key]), "value": float(ab[key]) * target_mm * 1e-3 / mean,
+            "mean_mm": 1e3 * mean, "deepest_mm": 1e3 * deepest, "deepest_d": deepest / d,
+            "linear": deepest / d <= STEERING_DEPTH, "slots": int(inside.sum())}
+
+
+def abrasion(args) -> int:
+    """``tmps calibrate abrasion RUN_DIR --target-depth MM [--window X0,X1]``."""
+    if not args.run_dir:
+        raise TmpsError("tmps calibrate abrasion needs RUN_DIR (a finished run with an erodible bed)")
+    if args.target_depth is None:
+        raise TmpsError("tmps calibrate abrasion needs --target-depth MM (the mean wear to reach, mm)")
+    window = None
+    if args.window:
+        try:
+            window = tuple(float(v) for v in args.window.split(","))
+        except ValueError:
+            window = ()
+        if len(window) != 2 or not window[0] < window[1]:
+            raise TmpsError(f"--window {args.window}: allowed X0,X1 with X0 < X1 (m, streamwise)")
+    r = abrasion_for(args.run_dir, args.target_depth, window)
+    where = f"x in [{window[0]:g}, {window[1]:g}] m" if window else "the whole bed"
+    print(f"{r['key']} = {r['value']:.4g} gives a mean wear of {args.target_depth:g} mm over {where} ({r['slots']} "
+          f"slots); the run: {r['key']} = {r['run_value']:g}, mean {r['mean_mm']:.4g} mm, deepest {r['deepest_mm']:.4g} mm "
+          f"({r['deepest_d']:.2f} d)")
+    if not r["linear"]:
+        print(f"note: the run's deepest wear is {r['deepest_d']:.2f} d (more than {STEERING_DEPTH} d): its worn bed "
+              "steers the gravel, so wear need not scale with the parameter; rerun at the new value and calibrate "
+              "again", file=sys.stderr)
     return 0

@@ -2,24 +2,29 @@ r"""The impulse-based bed wear model (the paper's section 2(3), eqs. 13-14).
 
 The erodible bed is a set of surface wall particles ("slots"), each the top
 of a column of wall and dummy particles beneath it (same position in the
-bed's plane, deeper along the normal). When gravel k hits the bed (a wall
-repulsion of :mod:`tmps.solids.bodies` acting on it), the touched wall particle
-nearest its centroid, i, wears by
+bed's plane, deeper along the normal). Once per collision of gravel k with
+the bed (:func:`tmps.solids.bodies.repel`: from its first touch, approaching,
+to the end of its rebound), at the wall particle i it began on, the bed wears
+(``abrasion.model = impulse``, the paper's model) by
 
 .. math::
    \Delta z_i = \alpha_{abr}\, M_k\, |u'_k - u_k|\, d \qquad (13)
 
-(M_k |u' - u| is the impulse of the repulsion, normal to the wall; the
-paper writes the vertical components, which are the normal ones on a flat
-bed), and every surface particle j within :math:`r_{eabr}` = 3.1 d of it by
+(M_k |u' - u| the impulse of the collision's repulsion, normal to the wall;
+the paper writes the vertical components, which are the normal ones on a flat
+bed; alpha_abr in s/(kg m) with the impulse in kg m/s and d in m), and every
+surface particle j within :math:`r_{eabr}` = 3.1 d of it by
 
 .. math::
    \Delta z_j = \Delta z_i\, \exp\!\left(-\frac{(r_{ij}/d)^2}{2}\right), \quad r_{ij} \le r_{eabr} \qquad (14)
 
-measured between the surface particles' positions. A slot's whole column
-moves down along the slot's initial normal n0 by its wear, so the wall
-never thins and the layers keep their spacing. ``alpha_abr`` absorbs the
-units of eq. 13 (the paper's 2.0 compresses 20 h of abrasion into 10 s).
+measured between the surface particles' positions. With ``abrasion.model =
+energy`` (Sklar & Dietrich 2004) the collision erodes the volume
+F (1/2) M_k u_n^2 / eps_v, eps_v = k_v sigma_T^2 / (2 Y), u_n its initial
+normal velocity and F the time factor, spread with eq. 14's shape. Steps of
+resting or rolling contact between collisions do not wear. A slot's whole
+column moves down along the slot's initial normal n0 by its wear, so the wall
+never thins and the layers keep their spacing.
 
 The local frame follows the worn surface x0 - w n0: its normal is
 
@@ -73,6 +78,9 @@ def class_index(cls):
 
 #: most slots within the wear footprint of one slot (29 on a square lattice at 3.1 d)
 MAX_PARTNERS = 64
+#: the wear models (``abrasion.model``), a compile-time switch of :func:`wear`
+IMPULSE, ENERGY = 0, 1
+MODELS = {"impulse": IMPULSE, "energy": ENERGY}
 NO_CLAIM = (1 << 63) - 1  # no surface particle lies above this wall particle
 
 
@@ -171,12 +179,15 @@ class Bed:
         k = int(np.argmax(over))
         return (k, float(over[k])) if over[k] > 0 else (-1, 0.0)
 
-    def apply(self, particles, bodies, alpha_abr: float, r_abr: float, frame_radius: float, d: float) -> int:
-        """This step's impacts (the bodies' repulsion log) wear the bed, the frames follow the worn
-        surface, the columns move; returns the number of impacts on the bed."""
+    def apply(self, particles, bodies, ab, d: float) -> int:
+        """The collisions that closed this step (the bodies' repulsion log) wear the bed by the
+        config's ``abrasion`` section ``ab`` (:func:`wear`), the frames follow the worn surface,
+        the columns move; returns the number of collisions on the bed."""
         hits = int(wear(bodies.used, self.id_range, particles.info, bodies.info, bodies.log, self.x, self.wear,
                         self.dwear, self.impacts, self.wear_class, self.class_impulse, self.class_impacts,
-                        self.class_contacts, self.column_of, self.partners, self.npartners, alpha_abr, r_abr, d))
+                        self.class_contacts, self.column_of, self.partners, self.npartners, MODELS[ab.model],
+                        ab.alpha, ab.time_factor / volumetric_energy(ab), ab.radius * d, d))
+        frame_radius = ab.frame_radius * d
         if hits:
             reframe(self.slots, self.x0, self.n0, self.normal, self.wear, self.partners, self.npartners,
                     frame_radius)
@@ -211,10 +222,17 @@ class Bed:
             self._tree = None
 
 
+def volumetric_energy(ab) -> float:
+    """eps_v = k_v sigma_T^2 / (2 Y) (J/m^3): the kinetic energy an eroded unit volume of the bed
+    takes (Sklar & Dietrich 2004, eq. 3), from the ``abrasion`` section's material."""
+    return ab.abrasion_coefficient * ab.tensile_strength ** 2 / (2.0 * ab.youngs_modulus)
+
+
 def bed_summary(bed: dict, d: float) -> dict:
     """run.json's account of a bed state (:meth:`Bed.to_numpy`): worn volume (sum of wear times the
-    slot area d^2), deepest point, impacts, and per gravel class its impacts (steps of contact), contacts
-    (contact events: runs of steps in touch, the paper's Fig. 7 count), impulse and wear share."""
+    slot area d^2), deepest point, collisions, and per gravel class its impacts (steps of contact),
+    contacts (collisions: eq. 13's events, the paper's Fig. 7 count, each wearing once), the impulse
+    of its collisions and its wear share."""
     wear_ = np.asarray(bed["wear"], float)
     if len(wear_) == 0:
         return {"slots": 0}
@@ -233,7 +251,7 @@ def bed_summary(bed: dict, d: float) -> dict:
                                "worn_volume": v, "wear_share": v / vol if vol > 0 else 0.0}
     f = oriented_faces(bed["uv"], np.asarray(bed["x0"], float), np.asarray(bed["n0"], float))
     return {"slots": len(wear_), "worn_volume": vol, "max_wear": float(wear_[k]), "max_wear_d": float(wear_[k] / d),
-            "max_wear_at": np.asarray(bed["x0"])[k].tolist(), "impacts": int(np.sum(bed["impacts"])),
+            "max_wear_at": np.asarray(bed["x0"])[k].tolist(), "collisions": int(np.sum(bed["impacts"])),
             "classes": per_class, "mesh": quality(np.asarray(bed["x"], float), f, np.asarray(bed["n0"], float))}
 
 
@@ -348,29 +366,44 @@ def gather(n: ti.i32, slots: ti.i32, id_range: ti.i32, dyn: ti.template(), info:
 def wear(nbodies: ti.i32, id_range: ti.i32, pinfo: ti.template(), binfo: ti.template(), log: ti.template(),
          x: ti.template(), wear_: ti.template(), dwear: ti.template(), impacts: ti.template(),
          wear_class: ti.template(), class_impulse: ti.template(), class_impacts: ti.template(),
-         class_contacts: ti.template(), column_of: ti.template(), partners: ti.template(), npartners: ti.template(), alpha_abr: float,
-         r_abr: float, d: float) -> ti.i32:
-    """Eqs. 13-14 for every gravel whose wall repulsion acted this step on an erodible column.
+         class_contacts: ti.template(), column_of: ti.template(), partners: ti.template(), npartners: ti.template(),
+         model: ti.template(), alpha_abr: float, inv_eps_v: float, r_abr: float, d: float) -> ti.i32:
+    """Eqs. 13-14 for every gravel whose collision with an erodible column closed this step, at the
+    column it began on: the impulse model's peak depth alpha_abr J d (J = M |u' - u| over the
+    collision), or the energy model's volume (1/2) M u_n^2 / eps_v spread by eq. 14's footprint
+    (``inv_eps_v``: F / eps_v, the time factor over the volumetric energy). Also books, per class,
+    every step the repulsion acted on an erodible column (``class_impacts``).
 
     On the CPU the gravels are taken one after another, so the wear sums of a column two gravels
     hit in one step, and the class impulse sums, add in a fixed order (few gravels hit a step)."""
     hits = 0
     ti.loop_config(serialize=ti.static(backend.is_cpu()))
     for b in range(nbodies):
-        j = log[b].hit
-        if binfo[b].alive == 1 and log[b].impulse > 0.0 and j >= 0:
-            pid = pinfo[j].id
+        if binfo[b].alive == 1:
+            k = class_index(binfo[b].cls)
+            j = log[b].hit
+            if log[b].impulse > 0.0 and j >= 0:  # a step of contact on the bed
+                pid = pinfo[j].id
+                if pid < id_range and column_of[pid] >= 0:
+                    class_impacts[k] += 1
             col = -1
-            if pid < id_range:
-                col = column_of[pid]
+            if log[b].closed == 1 and log[b].event_hit >= 0 and log[b].event_hit < id_range:
+                col = column_of[log[b].event_hit]
             if col >= 0:
                 hits += 1
-                k = class_index(binfo[b].cls)
-                dz = alpha_abr * log[b].impulse * d                    # eq. 13
+                J = log[b].event_impulse
                 impacts[col] += 1
-                class_impulse[k] += log[b].impulse
-                class_impacts[k] += 1
-                class_contacts[k] += log[b].started                    # a contact event began this step
+                class_impulse[k] += J
+                class_contacts[k] += 1
+                dz = alpha_abr * J * d                                  # eq. 13 (impulse)
+                if ti.static(model == ENERGY):
+                    footprint = 0.0
+                    for p in range(ti.min(npartners[col], MAX_PARTNERS)):
+                        r = (x[partners[col, p]] - x[col]).norm()
+                        if r <= r_abr:
+                            footprint += ti.exp(-0.5 * (r / d) ** 2)
+                    volume = 0.5 * binfo[b].mass * log[b].event_un ** 2 * inv_eps_v  # Sklar & Dietrich
+                    dz = volume / (d * d * footprint)
                 for p in range(ti.min(npartners[col], MAX_PARTNERS)):
                     s = partners[col, p]
                     r = (x[s] - x[col]).norm()

@@ -65,6 +65,20 @@ def section(state, d: float, window=None):
     return ysum[has] / cnt[has], wsum[has] / cnt[has]
 
 
+def rate_lines(meta: dict, bed: dict, d: float) -> list[str]:
+    """The erosion rate per represented hour: the run's simulated time t stands for t F of the real
+    flow (``abrasion.time_factor`` F), so a wear w is w / (t F) of it."""
+    ab = meta.get("config", {}).get("abrasion", {})
+    t, factor = float(meta.get("t", 0.0)), float(ab.get("time_factor", 0.0))
+    if not (t > 0 and factor > 0):
+        return []
+    hours = t * factor / 3600.0
+    wear = np.asarray(bed["wear"], float)
+    return [f"Represented time: {t:.4g} s x F = {factor:g} is {hours:.3g} h (model `{ab.get('model', 'impulse')}`); "
+            f"erosion rate: mean {1e3 * wear.mean() / hours:.3g} mm/h over the bed, deepest point "
+            f"{1e3 * wear.max() / hours:.3g} mm/h.", ""]
+
+
 def figures(run_dir, meta, window=None) -> list[str]:
     """Draw Figs. 4-7 into ``run_dir``; return report.md lines (with a per-class table)."""
     root = Path(run_dir)
@@ -115,7 +129,8 @@ def figures(run_dir, meta, window=None) -> list[str]:
     fig = figure(figsize=(5.6, 4.0))
     ax = fig.subplots()
     diam = [nominal_diameter(c, d) * 100 for c in CLASS_INDEX]
-    for count, label in ((contacts, "per contact (a run of steps in touch)"), (impacts, "per step of contact")):
+    for count, label in ((contacts, "per collision (first touch to the end of its rebound)"),
+                         (impacts, "per step of contact")):
         if count.any():
             ax.plot(diam, [impulse[k] / count[k] if count[k] else np.nan for k in CLASS_INDEX.values()], "o-",
                     label=label)
@@ -132,10 +147,11 @@ def figures(run_dir, meta, window=None) -> list[str]:
               "![wear by class](bed_classes.png)", "", "![mean impulse per class](bed_impulse.png)", "",
               f"Worn volume {vol * 1e6:.4g} cm^3 (sum of wear x d^2), deepest {1e3 * last['wear'].max():.4g} mm "
               f"({last['wear'].max() / d:.3g} d) at x0 = {np.round(last['x0'][int(np.argmax(last['wear']))], 4).tolist()}"
-              f" m, {int(last['impacts'].sum())} impacts on the bed.", "",
-              "Impacts count the steps of contact, contacts the runs of steps in touch (the paper's collisions).",
+              f" m, {int(last['impacts'].sum())} collisions on the bed.", "", *rate_lines(meta, last, d),
+              "Steps count the steps of contact, collisions the paper's collisions (eq. 13's events: from the "
+              "first touch to the end of the rebound; each wears the bed once).",
               "",
-              "| class | diameter (cm) | impacts | contacts | mean impulse per impact / per contact (kg m/s) | "
+              "| class | diameter (cm) | steps of contact | collisions | mean impulse per step / per collision (kg m/s) | "
               "worn volume (cm^3) | share of wear |",
               "|---|---|---|---|---|---|---|"]
     for k, name in enumerate(names):

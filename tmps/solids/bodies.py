@@ -85,7 +85,10 @@ STATE = ("c", "q", "v", "L", "w")
 NOT_YET = -1e30  # u_out before the gravel has separated from the wall
 NO_HIT = (1 << 63) - 1  # work.hit_key when no wall particle is touched
 INFO = ("id", "cls", "alive", "count", "mass", "inv_inertia")
-LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit", "started")
+LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit", "started",
+       "open", "closed", "event_impulse", "event_un", "event_hit")
+#: the collision books a checkpoint may lack (written before them): no collision open
+LOG_EVENT = ("started", "open", "closed", "event_impulse", "event_un", "event_hit")
 
 
 def body_types():
@@ -98,9 +101,14 @@ def body_types():
     # t_first, u_in, zeta: time, normal velocity and normal of the first impact; u_out: the normal
     # velocity at separation (the first step after it out of contact); impulse: M |dv| of this step's repulsion;
     # hit: the touched wall particle nearest the centroid this step (-1: none; ties: the lower index);
-    # started: a contact event (an impact) began this step
+    # started: a contact event (an impact) began this step;
+    # the collision (the paper's, eq. 13): open while its rebound goes on (from the step the repulsion
+    # first acts on an approaching gravel out of contact, while it keeps acting); closed: it ended this
+    # step (wear it); event_impulse: M |u' - u| summed over it; event_un: the normal velocity it began
+    # with (< 0); event_hit: the stable id of the wall particle it began on
     log = ti.types.struct(impacts=ti.i32, touching=ti.i32, t_first=float, u_in=float, u_out=float,
-                          zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32, started=ti.i32)
+                          zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32, started=ti.i32,
+                          open=ti.i32, closed=ti.i32, event_impulse=float, event_un=float, event_hit=ti.i32)
     # pairs: the body's approaching gravel-gravel pairs this step (the collision shares its impulse)
     work = ti.types.struct(pairs=ti.i32)
     return state, info, log, work
@@ -123,6 +131,7 @@ class Bodies:
                          "log": hostio.members(self.log)}  # host I/O (`tmps.parallel.hostio`), one kernel a struct
         self.info.alive.fill(0)
         self.log.hit.fill(-1)
+        self.log.event_hit.fill(-1)
         self.used = 0          # slots 0 .. used-1 have been handed out
         self.next_id = 0
         self.widest = 0        # particles of the largest body
@@ -191,12 +200,14 @@ class Bodies:
             return
         for prefix, names in (("state", STATE), ("info", INFO), ("log", LOG)):
             got = {name: arrays[f"{prefix}_{name}"] for name in names if f"{prefix}_{name}" in arrays}
-            if prefix == "log" and "started" not in got:  # a checkpoint without it: no event began
-                got["started"] = np.zeros(used, np.int32)
+            if prefix == "log":  # a checkpoint without the collision books: none open
+                for name in LOG_EVENT:
+                    got.setdefault(name, np.full(used, -1 if name == "event_hit" else 0,
+                                                 np.float64 if name in ("event_impulse", "event_un") else np.int32))
             missing = [name for name in names if name not in got]
             if missing:
                 raise ValueError(f"the bodies' arrays lack {prefix}_{missing[0]}")
-            hostio.write(self._host[prefix], got, 0, used, self.capacity, fill={"hit": -1})
+            hostio.write(self._host[prefix], got, 0, used, self.capacity, fill={"hit": -1, "event_hit": -1})
         self.used, self.next_id = int(used), int(next_id)
         self.added(arrays["info_count"])
 
@@ -383,11 +394,20 @@ def rigidify(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti
 def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), state: ti.template(), binfo: ti.template(),
           table: ti.template(), width: ti.i32, log: ti.template(), dist: float, alpha: float, t: float,
           d: float, dt: float):
-    """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it."""
+    """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it.
+
+    A collision (eq. 13's) opens on the step the repulsion first acts on a gravel that was out of
+    contact, sums the repulsion's impulse M |dv| while it goes on acting (the rebound), and closes on
+    the first step it does not (the gravel moves away, rests or rolls): ``log.closed`` is 1 on that
+    step, with the collision's impulse, its initial normal velocity and the wall particle it began
+    on. Steps of resting or rolling contact after it open nothing: only a gravel that left the wall
+    and comes back begins a new one."""
     for b in range(nbodies):
         log[b].impulse = 0.0
         log[b].hit = -1
         log[b].started = 0
+        log[b].closed = 0
+        acted = 0
         if binfo[b].alive == 1:
             normal = ti.Vector([0.0, 0.0, 0.0])
             contacts = 0
@@ -413,11 +433,18 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
                 if u < 0.0:
                     dv = -(1.0 + alpha) * u * zeta
                     state[b].v += dv
+                    acted = 1
                     log[b].impulse = binfo[b].mass * dv.norm()
                     log[b].impulse_sum += log[b].impulse
                     if log[b].touching == 0:
                         log[b].impacts += 1
                         log[b].started = 1
+                        log[b].open = 1  # a collision begins: approaching, out of contact before
+                        log[b].event_impulse = 0.0
+                        log[b].event_un = u
+                        log[b].event_hit = info[log[b].hit].id
+                    if log[b].open == 1:
+                        log[b].event_impulse += log[b].impulse
                         if log[b].impacts == 1:
                             log[b].t_first = t
                             log[b].u_in = u
@@ -426,6 +453,9 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
             if log[b].impacts == 1 and touching == 0 and log[b].u_out == NOT_YET:
                 log[b].u_out = state[b].v.dot(log[b].zeta)  # separation: the first step out of contact
             log[b].touching = touching
+        if log[b].open == 1 and acted == 0:  # the rebound is over (or the gravel gone): the collision ends
+            log[b].open = 0
+            log[b].closed = binfo[b].alive
 
 
 @ti.kernel
