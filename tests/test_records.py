@@ -41,3 +41,19 @@ def test_the_committed_records_make_a_summary_under_the_layout_limit():
 def test_the_command_line_offers_every_benchmark():
     # the cli's choices are a literal (the lab is imported only when a benchmark runs)
     assert set(cli.BENCH_NAMES) == set(bench.NAMES)
+
+
+def test_the_tradeoff_plot_names_the_pareto_front(tmp_path):
+    # the rows no other row beats in both error and speed are the ones the plot names; a row
+    # slower at a larger error is not among them
+    from tmps.bench.tradeoff import pareto, replot
+
+    rows = [dict(label="a", err=0.10, sim_per_hour=40.0), dict(label="b", err=0.12, sim_per_hour=50.0),
+            dict(label="c", err=0.13, sim_per_hour=30.0), dict(label="d", err=0.08, sim_per_hour=10.0),
+            dict(label="e", failed="stopped")]
+    assert [r["label"] for r in pareto(rows, lambda r: r["sim_per_hour"])] == ["d", "a", "b"]
+    # the plot is drawn again from the rows saved beside it, nothing run
+    peer = [dict(r, spacing=0.01) for r in rows[:4]]
+    db = [dict(label="a/d 12 (defaults)", err=0.11, wall=12.0)]
+    (tmp_path / "p.json").write_text(json.dumps({"dam_break": db, "peer": peer}))
+    assert replot(tmp_path / "p.png").stat().st_size > 10_000

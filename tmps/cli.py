@@ -203,6 +203,7 @@ def parser() -> argparse.ArgumentParser:
                         "=TEXT: the label is TEXT; tradeoff labels start 'dam break: ' or 'peer: '; dfsph: the "
                         "peer rows of tradeoff to run beside SPlisHSPlasH)")
     p.add_argument("--repeat", type=int, default=2, help="dfsph: rounds of the rows taken in turn (default 2)")
+    p.add_argument("--replot", action="store_true", help="tradeoff: draw the plot again from its saved rows, run nothing")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("calibrate", help="calibrate a model parameter (a record, as tmps bench writes)")

@@ -3,6 +3,7 @@ and on the peer tank, a table and a plot with the peers' figures drawn in."""
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import tempfile
@@ -40,40 +41,92 @@ def _tradeoff_row(sc, preset, label, over, arch="cpu"):
     return row
 
 
-def _numbered(ax, rows, y_of, prefix: str = "", style=lambda r: ("o", "C0")) -> None:
-    """Each row a numbered point (``style(row)``: marker, colour); the numbers are keyed in the
-    legend under the axes."""
-    for k, r in enumerate(x for x in rows if "err" in x):
-        x, y = 100 * r["err"], y_of(r)
+def short_label(label: str) -> str:
+    """A row label cut for a plot: the settings' names shortened (the spacing kept)."""
+    out = label
+    for a, b in (("cg_compression ", "stop "), ("lean at ", "lean, "), (" (inviscid)", ""), ("surface_count", "count"),
+                 ("(DFSPH's 0.01 %)", ""), ("nu = 0", "nu 0"), ("gradient_floor 0 (uncapped)", "uncapped")):
+        out = out.replace(a, b)
+    return " ".join(out.split())
+
+
+def pareto(rows, y_of) -> list:
+    """The rows no other row beats at once in error (lower) and in ``y_of`` (higher: speed)."""
+    ok = sorted((r for r in rows if "err" in r), key=lambda r: (r["err"], -y_of(r)))
+    front, best = [], -math.inf
+    for r in ok:
+        if y_of(r) > best:
+            front.append(r)
+            best = y_of(r)
+    return front
+
+
+def _panel(ax, rows, y_of, style, labelled, limits=None) -> None:
+    """Every row a point (``style(row)``: marker, colour); the rows in ``labelled`` named beside it,
+    the others grey, so the figure reads without a table. The names stack upward where points
+    crowd, each joined to its point by a thin line."""
+    named = {id(r) for r in labelled}
+    for r in (x for x in rows if "err" in x):
         marker, colour = style(r)
-        ax.plot(x, y, marker, color=colour, label=f"{k + 1}: {prefix}{r['label']}")
-        ax.annotate(str(k + 1), (x, y), fontsize=8, xytext=(4, 3), textcoords="offset points")
+        on = id(r) in named
+        ax.plot(100 * r["err"], y_of(r), marker, color=colour if on else "0.75", ms=6 if on else 4, zorder=3 if on else 2)
+    if limits:
+        ax.set(**limits)
+    pts = [(ax.transData.transform((100 * r["err"], y_of(r))), r) for r in labelled]
+    pts.sort(key=lambda pr: pr[0][1])
+    last = -1e9
+    for (px, py), r in pts:
+        ty = max(py, last + 11)  # pixels: a line of 7-point text
+        last = ty
+        ax.annotate(short_label(r["label"]), (100 * r["err"], y_of(r)), xytext=(10, ty - py), textcoords="offset pixels",
+                    fontsize=7, ha="left", va="center", arrowprops=dict(arrowstyle="-", lw=0.5, color="0.5"))
 
 
 def plot_tradeoff(rows_db, rows_peer, path) -> None:
-    """Error on x, wall time on y: the dam-break sweep, and the peer tank with the peers drawn in."""
-    fig = figure(figsize=(12, 8.5))
+    """Speed against error: the peer tank (simulated s per wall hour against the front error, the
+    peers drawn in and named) and the dam break's resolutions and settings. The fastest row at
+    each error (the Pareto front, of all rows and of those at the peer's spacing), the defaults and
+    the resolutions are named beside their points; the other rows are grey."""
+    rate = lambda r: r["sim_per_hour"]
+    fig = figure(figsize=(13, 6.2))
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    _numbered(ax1, rows_db, lambda r: r["wall"])
-    ax1.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time (s)", yscale="log",
-            title="dam break (a = 5.7 cm, quasi-2D, to T = 3.5):\nresolution and solver settings")
-    _numbered(ax2, rows_peer, lambda r: 0.4 / r["sim_per_hour"] * 3600, "tmps, ",
-              lambda r: ("o", "C0") if math.isclose(r["spacing"], PEER_SPACING) else ("^", "C9"))
-    for k, (name, rate, err) in enumerate(PEERS):
-        wall = 0.4 / rate * 3600
-        if err is None:  # no error given: a line at its wall time
-            ax2.axhline(wall, color=f"C{k + 1}", ls=":", lw=1.2, label=f"{name}: {rate} sim s/h, error not given")
+    ok = [r for r in rows_peer if "err" in r]
+    defaults = [r for r in ok if "(defaults)" in r["label"]]
+    own = [r for r in ok if math.isclose(r["spacing"], PEER_SPACING)]
+    named = {id(r): r for r in pareto(ok, rate) + pareto(own, rate) + defaults}
+    shown = [rate(r) for r in ok] + [p[1] for p in PEERS]
+    limits = dict(xlim=(min(7.5, min(100 * r["err"] for r in ok) - 0.5), max(100 * r["err"] for r in ok) + 2.5),
+                  ylim=(0.8 * min(shown), 1.5 * max(shown)), yscale="log")
+    _panel(ax1, ok, rate, lambda r: ("o", "C0") if math.isclose(r["spacing"], PEER_SPACING) else ("^", "C2"),
+           list(named.values()), limits)
+    for k, (name, peer_rate, err) in enumerate(PEERS):
+        colour = f"C{k + 3}"
+        if err is None:  # no error given: a line at its rate, named on the line
+            ax1.axhline(peer_rate, color=colour, ls=":", lw=1.2)
+            ax1.text(0.99, peer_rate, f"{name}: {peer_rate} (error not given)", transform=ax1.get_yaxis_transform(),
+                     ha="right", va="bottom", fontsize=7, color=colour)
         else:
-            ax2.errorbar(100 * sum(err) / 2, wall, xerr=100 * (err[1] - err[0]) / 2, fmt="s", color=f"C{k + 1}",
-                         label=f"{name}: {rate} sim s/h, front {100 * err[0]:.0f}-{100 * err[1]:.0f} % ahead")
-    ax2.set(xlabel="front RMS error vs Martin & Moyce (%)", ylabel="wall time for 0.4 s simulated (s)",
-            yscale="log", title="peer tank (0.4 s), 2 CPU threads: circles at the peer\ncase's d = 10 mm "
-            "(54,000 water particles), triangles coarser")
+            ax1.errorbar(100 * sum(err) / 2, peer_rate, xerr=100 * (err[1] - err[0]) / 2, fmt="s", color=colour, ms=7)
+            ax1.annotate(f"{name}: {peer_rate}", (100 * sum(err) / 2, peer_rate), fontsize=8, color=colour,
+                         xytext=(0, 8), textcoords="offset points", ha="center")
+    ax1.set(xlabel="front RMS error against Martin & Moyce (%)", ylabel="simulated s per wall hour",
+            title="peer tank, 0.4 s, 2 CPU threads: tmps at d = 10 mm (circles), coarser\n(triangles); the peers (square, dotted lines). Named: the fastest at each error")
+    resolutions = [r for r in rows_db if "err" in r and ("defaults" in r["label"] or "," not in r["label"])]
+    db_named = {id(r): r for r in pareto(rows_db, lambda r: -r["wall"]) + resolutions}
+    _panel(ax2, rows_db, lambda r: r["wall"], lambda r: ("o", "C0"), list(db_named.values()), {"yscale": "log"})
+    ax2.set(xlabel="front RMS error against Martin & Moyce (%)", ylabel="wall time (s)",
+            title="dam break (a = 5.7 cm, quasi-2D, to T = 3.5):\nresolutions and solver settings")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3, which="both")
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=7, frameon=False)
     fig.tight_layout()
     save_figure(fig, path)
+
+
+def replot(path) -> Path:
+    """Draw the plot anew from the rows a sweep saved beside it (``path`` with ``.json``)."""
+    saved = json.loads(Path(path).with_suffix(".json").read_text())
+    plot_tradeoff(saved["dam_break"], saved["peer"], Path(path))
+    return Path(path)
 
 
 def _peer_verdict(peer: list) -> list[str]:
@@ -107,6 +160,9 @@ def _peer_verdict(peer: list) -> list[str]:
 def bench_tradeoff(args) -> None:
     """Speed against error: the dam break over resolutions and solver settings, and the peer tank,
     as a table and a plot (``docs/speed_vs_error.png``) with the peers' figures drawn in."""
+    if getattr(args, "replot", False):  # the saved rows drawn again, nothing run
+        print(f"replotted: {replot(args.plot or 'docs/speed_vs_error.png')}")
+        return
     # each --only string must match a row of one sweep or the other (checked before ti.init)
     tagged = [("dam break: " + r[0], "db", r) for r in TRADEOFF_DAM_BREAK] + [("peer: " + r[0], "peer", r)
                                                                              for r in TRADEOFF_PEER]
