@@ -150,3 +150,22 @@ def test_nan_stops_and_leaves_a_usable_checkpoint(tmp_path, monkeypatch):
     resumed = sc.config("ci", [{"output": {"vtu": False}, "run": {"max_steps": good["meta"]["step"] + 10}}])
     info = runner.run(sc, resumed, tmp_path, progress=False, resume=True)
     assert info["status"] == "finished" and info["steps"] == good["meta"]["step"] + 10
+
+
+@pytest.mark.slow
+def test_a_second_run_into_a_folder_holding_one_is_refused_and_the_first_kept(tmp_path):
+    # a run folder is a user's hours of work: the same command again must not write over it
+    out = tmp_path / "run"
+    common = ["--preset", "ci", "--set", "run.max_steps=3", "--set", "output.vtu=false", "--no-progress"]
+    assert subprocess.run(_cli("run", "hydrostatic", "--out", str(out), *common), capture_output=True).returncode == 0
+    before = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    r = subprocess.run(_cli("run", "hydrostatic", "--out", str(out), *common), capture_output=True, text=True)
+    assert r.returncode == 2
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and "holds a finished run of hydrostatic" in err[0] and "--overwrite" in err[0]
+    after = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    assert after == before  # byte-identical, file for file
+    # --overwrite replaces it: the old run's files are gone (a stray one stands for them)
+    (out / "checkpoints" / "ckpt_999999.npz").write_bytes(b"old")
+    r = subprocess.run(_cli("run", "hydrostatic", "--out", str(out), "--overwrite", *common), capture_output=True)
+    assert r.returncode == 0 and not (out / "checkpoints" / "ckpt_999999.npz").exists()

@@ -45,6 +45,25 @@ def _resume_config(args):
     return sc, config_mod.load(data, sc.module.Params), Path(args.resume)
 
 
+def _refuse_a_run(out: Path) -> None:
+    """A folder that holds a run (finished, failed or running) is not written over without
+    ``--overwrite``: a multi-hour run must not be one repeated command away from being lost."""
+    import json
+
+    from tmps.errors import ConfigError
+
+    meta = out / "run.json"
+    if not meta.is_file():
+        return
+    try:
+        info = json.loads(meta.read_text())
+        what = f"a {info.get('status', 'unknown')} run of {info.get('scene', '?')} to t = {float(info.get('t', 0.0)):.4g} s"
+    except (OSError, ValueError):
+        what = "a run (its run.json unreadable)"
+    raise ConfigError(f"--out {out} holds {what}; continue it with tmps run --resume {out}, replace it with "
+                      "--overwrite, or give another --out")
+
+
 def cmd_run(args) -> int:
     from tmps import backend
     from tmps.app import runner, scene as scene_mod
@@ -61,6 +80,12 @@ def cmd_run(args) -> int:
         sc = scene_mod.load(args.scene)
         cfg = sc.config(args.preset, _overrides(args))
         out = Path(args.out or f"runs/{sc.name}_{args.preset}")
+        if not args.overwrite:
+            _refuse_a_run(out)
+        elif (out / "run.json").is_file():  # the old run's files go, so none of them mixes with the new
+            import shutil
+
+            shutil.rmtree(out)
     backend.init(args.arch, cfg.numerics.precision)
     try:
         info = runner.run(sc, cfg, out, progress=not args.no_progress, resume=bool(args.resume))
@@ -161,6 +186,8 @@ def parser() -> argparse.ArgumentParser:
     scene_args(p, optional=True)
     p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its newest checkpoint")
     p.add_argument("--out", help="output folder (default runs/SCENE_PRESET)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the run the output folder holds (its files are deleted first)")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"), help="Taichi backend (default cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
