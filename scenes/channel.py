@@ -53,8 +53,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tmps.api import (ConfigError, GravelFeeder, InflowSpec, Kind, Layout, bed_summary, figure, geometry, gravel,
-                      param, save_figure)
+from tmps.api import (TAU_C, ConfigError, GravelFeeder, InflowSpec, Kind, Layout, bed_summary, figure, geometry,
+                      gravel, param, save_figure, sklar_dietrich)
 
 CLASSES = (1, 8, 32, 81)
 LAYERS = 3  # one wall and two dummy layers, everywhere
@@ -319,6 +319,7 @@ def summarize(series, cfg, layout) -> dict:
                "hop_length_m": salt.get(str(c), {}).get("hop_length", 0.0),
                "hop_height_m": salt.get(str(c), {}).get("hop_height", 0.0)}
         classes[str(c)] = row
+    erosion = erosion_rates(cfg, layout, u_star, g, float(series["t"][-1]))
     books_close = int(series["water"][-1] - series["water"][0]) == int(
         series["water_in"][-1] - series["water_out"][-1] - series["water_carved"][-1])
     out = {"discharge_set": s.discharge, "discharge_measured": q_meas,
@@ -329,10 +330,45 @@ def summarize(series, cfg, layout) -> dict:
            "wear_walls_mean": layout.extra.get("wear_walls", 0.0),
            "gravel_fed": int(series["gravel_in"][-1]), "gravel_out": int(series["gravel_out"][-1]),
            "max_leaks": int(series["leaks"].max()), "water_books_close": bool(books_close),
-           "classes": classes}
+           "classes": classes, "erosion": erosion}
     out["headline"] = (f"Q {q_meas:.3f} m^3/s (set {s.discharge:.3f}), depth {h_meas:.3f} m (normal {h_n:.3f}), "
                        f"velocity {u_meas:.2f} m/s (normal {u_n:.2f}); {out['gravel_fed']} gravel fed")
     return out
+
+
+def erosion_rates(cfg, layout, u_star: float, g: float, t: float) -> dict:
+    """The run's erosion rate per represented hour (the central third's mean wear and the deepest
+    point, over t times abrasion.time_factor) beside Sklar & Dietrich's (2004) saltation-abrasion
+    estimate for the same supply, flow and concrete, summed over the classes fed."""
+    s, ab, d = cfg.scene, cfg.abrasion, cfg.numerics.spacing
+    rho, rho_s = cfg.fluid.density, cfg.fluid.density * cfg.solid.density_ratio
+    hours = t * ab.time_factor / 3600.0
+    solid = s.supply / 60.0 * (1.0 - s.porosity if s.supply_basis == "bulk" else 1.0)  # m^3/s of grains
+    shares = dict(zip(CLASSES, (s.share1, s.share8, s.share32, s.share81)))
+    per_class, total = {}, 0.0
+    for c, share in shares.items():
+        if share <= 0:
+            continue
+        D = gravel.nominal_diameter(c, d)
+        w_f = gravel.terminal_velocity(D, cfg.solid.density_ratio, 1e-6, g)  # water's viscosity: a real grain
+        est = sklar_dietrich(solid * share * rho_s / s.width, D, u_star, w_f, rho_s, rho, g, ab.youngs_modulus,
+                             ab.tensile_strength, ab.abrasion_coefficient)
+        per_class[str(c)] = {**est, "D": D, "w_f": w_f, "E_mm_per_h": 3.6e6 * est["E"]}
+        total += est["E"]
+    deepest = float(layout.extra.get("bed", {}).get("max_wear", 0.0))
+    centre = float(layout.extra.get("wear_centre", 0.0))
+    tmps_rate = 1e3 * centre / hours if hours > 0 else 0.0
+    sd_rate = 3.6e6 * total
+    ratio = tmps_rate / sd_rate if sd_rate > 0 else None  # None: Sklar & Dietrich's model has no wear here
+    return {"represented_hours": hours, "centre_mm_per_h": tmps_rate,
+            "deepest_mm_per_h": 1e3 * deepest / hours if hours > 0 else 0.0,
+            "sklar_dietrich_mm_per_h": sd_rate, "ratio_to_sklar_dietrich": ratio,
+            "differ_by_more_than_3x": bool(ratio is None and tmps_rate > 0 or ratio is not None and not 1 / 3 <= ratio <= 3),
+            "sklar_dietrich_classes": per_class,
+            "inputs": {"u_star": u_star, "supply_solid_m3_per_s": solid, "width": s.width, "rho_s": rho_s,
+                       "youngs_modulus": ab.youngs_modulus, "tensile_strength": ab.tensile_strength,
+                       "abrasion_coefficient": ab.abrasion_coefficient, "tau_star_c": TAU_C,
+                       "time_factor": ab.time_factor}}
 
 
 def report(run_dir, series, meta) -> list[str]:
@@ -379,11 +415,34 @@ def report(run_dir, series, meta) -> list[str]:
     fig.tight_layout()
     save_figure(fig, run_dir / "saltation.png")
     lines += ["![saltation per class](saltation.png)", "",
-              "| class | diameter (cm) | fed | tau* | share of wear | mean impulse per contact (kg m/s) | hops | "
+              "| class | diameter (cm) | fed | tau* | share of wear | mean impulse per collision (kg m/s) | hops | "
               "hop length (m) | hop height (m) |", "|---|---|---|---|---|---|---|---|---|"]
     for c, r in cls.items():  # (a run.json without contact books: .get)
         lines.append(f"| {c} | {100 * r['diameter_m']:.2f} | {r['fed']} | {r['tau_star']:.3f} | "
                      f"{100 * r['wear_share']:.1f} % | {r.get('mean_impulse_per_contact', 0.0):.3g} | {r['hops']} | "
                      f"{r['hop_length_m']:.3f} | {r['hop_height_m']:.3f} |")
     lines.append("")
-    return lines
+    return lines + erosion_lines(s.get("erosion"))
+
+
+def erosion_lines(e) -> list[str]:
+    """report.md's erosion rates: tmps's per represented hour beside Sklar & Dietrich's estimate."""
+    if not e:
+        return []
+    inp = e["inputs"]
+    out = ["## Erosion rate", "",
+           f"The run stands for {e['represented_hours']:.3g} h (t x abrasion.time_factor {inp['time_factor']:g}). "
+           f"tmps: {e['centre_mm_per_h']:.3g} mm/h mean over the central third, {e['deepest_mm_per_h']:.3g} mm/h at the "
+           f"deepest point. Sklar & Dietrich (2004) saltation-abrasion for the same supply and concrete: "
+           + (f"{e['sklar_dietrich_mm_per_h']:.3g} mm/h, so tmps's central third reads {e['ratio_to_sklar_dietrich']:.3g}x it"
+              if e["ratio_to_sklar_dietrich"] is not None else "no wear (the reasons per class below)")
+           + (": they differ by more than 3x." if e["differ_by_more_than_3x"] else "."), "",
+           f"Inputs: u* = {inp['u_star']:.3g} m/s (the run's depth), solid supply {inp['supply_solid_m3_per_s']:.3g} "
+           f"m^3/s over {inp['width']:g} m, rho_s = {inp['rho_s']:g} kg/m^3, Y = {inp['youngs_modulus']:.3g} Pa, "
+           f"sigma_T = {inp['tensile_strength']:.3g} Pa, k_v = {inp['abrasion_coefficient']:.3g}, "
+           f"tau*_c = {inp['tau_star_c']:g}; per class:", "",
+           "| class | D (cm) | tau* | q_s (kg/(m s)) | q_t (kg/(m s)) | u*/w_f | E (mm/h) |", "|---|---|---|---|---|---|---|"]
+    for c, r in e["sklar_dietrich_classes"].items():
+        out.append(f"| {c} | {100 * r['D']:.2f} | {r['tau_star']:.3g} | {r['q_s']:.3g} | {r['q_t']:.3g} | "
+                   f"{r['u_star_over_w_f']:.3g} | {r['E_mm_per_h']:.3g}{' (' + r['why_zero'] + ')' if r['why_zero'] else ''} |")
+    return out + [""]

@@ -417,3 +417,28 @@ def test_a_gravel_resting_on_the_bed_wears_it_no_more():
     assert steps > 200  # in contact nearly every one of the 250 steps
     assert after["class_contacts"].sum() == before["class_contacts"].sum()
     assert np.array_equal(after["wear"], before["wear"]) and before["wear"].max() > 0
+
+
+def test_sklar_dietrich_estimate_has_the_published_form():
+    # eq. 24 of Sklar & Dietrich (2004): linear in Y, as 1/(k_v sigma_T^2), zero where the grains
+    # rest (tau* <= tau*_c), are suspended (u* >= w_f) or cover the bed (q_s >= q_t), and largest
+    # at half the transport capacity (q_s (1 - q_s / q_t) peaks there)
+    from tmps.bed.estimates import sklar_dietrich
+
+    base = dict(D=0.05, u_star=0.2, w_f=0.9, rho_s=2650.0, rho=1000.0, g=9.81, youngs_modulus=3e10,
+                tensile_strength=3.5e6, k_v=1e5)
+    q_t = sklar_dietrich(q_s=0.0, **base)["q_t"]
+    rate = lambda **kw: sklar_dietrich(**{"q_s": 0.3 * q_t, **base, **kw})["E"]
+    e = rate()
+    assert e > 0
+    assert rate(youngs_modulus=6e10) == pytest.approx(2 * e, rel=1e-12)
+    assert rate(k_v=2e5) == pytest.approx(e / 2, rel=1e-12)
+    assert rate(tensile_strength=7e6) == pytest.approx(e / 4, rel=1e-12)
+    assert rate(u_star=0.05) == 0.0 and rate(w_f=0.15) == 0.0
+    assert sklar_dietrich(q_s=1.01 * q_t, **base)["E"] == 0.0
+    qs = np.linspace(0.01, 0.99, 99) * q_t
+    assert abs(qs[int(np.argmax([sklar_dietrich(q_s=q, **base)["E"] for q in qs]))] / q_t - 0.5) < 0.011
+    # the value itself: 0.08 R_b g Y / (k_v sigma_T^2) q_s (tau*/tau*_c - 1)^-0.5 (1 - q_s/q_t)(1 - (u*/w_f)^2)^1.5
+    tau = 0.2 ** 2 / (1.65 * 9.81 * 0.05)
+    want = 0.08 * 1.65 * 9.81 * 3e10 / (1e5 * 3.5e6 ** 2) * 0.3 * q_t * (tau / 0.03 - 1) ** -0.5 * 0.7 * (1 - (0.2 / 0.9) ** 2) ** 1.5
+    assert e == pytest.approx(want, rel=1e-12)

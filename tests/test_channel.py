@@ -158,6 +158,11 @@ def test_report_makes_every_figure(ci_run):
     meta = json.loads((out / "run.json").read_text())
     d = cfg.numerics.spacing
     assert meta["summary"]["classes"]["81"]["diameter_m"] == pytest.approx(nominal_diameter(81, d))
+    # the erosion rate per represented hour beside Sklar & Dietrich's estimate, with its inputs
+    e = meta["summary"]["erosion"]
+    assert e["represented_hours"] == pytest.approx(meta["t"] * cfg.abrasion.time_factor / 3600)
+    assert set(e["sklar_dietrich_classes"]) == {"1", "8", "32", "81"} and e["inputs"]["u_star"] > 0
+    assert "## Erosion rate" in text and "Sklar & Dietrich (2004)" in text
 
 
 @pytest.mark.slow
