@@ -34,12 +34,9 @@ if a pair closed in that far: the few past half of it search the cells around
 them (the particles still sorted by their cells of the build) for a pair now
 within a reader's radius that the rows lack, or an idle wall they came near
 (:meth:`DenseGrid.missing`), so a jet thrown by its own pressure gradient, its
-neighbours moving with it, keeps the list. The step asks before the explicit
-stage, after its move (x*), after the collision's move and after the pressure
-correction's, so the list is built where it is read and the skin need not
-cover the step's C d.
+neighbours moving with it, keeps the list. The step asks after each move, so the
+list is built where it is read and the skin need not cover the step's C d.
 """
-
 
 import math
 
@@ -432,9 +429,7 @@ class SparseGrid:
     """Pointer-block cell grid with per-cell dynamic lists; particles are not reordered.
 
     Each cell's list is put in index order after the appends, so a neighbour row, and every sum
-    over it, comes out the same on any thread count (without it the channel's ``ci`` preset on
-    1 and 2 threads differed by 1e-14 d after 30 steps). The sort took the peer tank's binning
-    from 3.8 to 12.0 ms, against 191 ms for its neighbour rows (best of 7, by hand)."""
+    over it, comes out the same on any thread count."""
 
     name = "sparse"
     #: per-cell lists cost a lookup per cell: 27 cells of r
@@ -541,9 +536,7 @@ class Rows(NamedTuple):
     """The neighbour rows as kernels read them (a ``ti.template()`` argument): row i is
     ``j[start[i] .. end[i]-1]``, its near part (within ``r_near``) ``j[start[i] .. near_end[i]-1]``;
     ``room[i]`` is where row i starts in an array laid out by rows (the compact CSR offsets).
-
-    A NamedTuple of fields, so Taichi keys a kernel compiled for it by the fields themselves:
-    a view taken after the list reallocated a field compiles for the new one."""
+    Taichi keys a tuple template by its fields, so a view taken after a reallocation compiles anew."""
 
     start: object
     near_end: object
@@ -559,9 +552,7 @@ class NeighborList:
     (``offsets``: where each row would start in a compact CSR, its room in any array laid out by
     rows, such as the PPE's scratch). Rows split into a near and a far part are then copied,
     partitioned, into compact CSR slots (cheaper than a second search pass); rows all near are
-    read where the search wrote them, in the padding (on the lean 6.9 mm tank the copy took
-    25 ms of a 160 ms build). Either way kernels read row i as ``j[start[i] .. end[i]-1]``, its
-    near part ``j[start[i] .. near_end[i]-1]``.
+    read where the search wrote them, in the padding. Either way kernels read the :class:`Rows`.
     """
 
     def __init__(self, capacity: int, slots: int, width: int = 64):
