@@ -443,13 +443,13 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
                         log[b].event_impulse = 0.0
                         log[b].event_un = u
                         log[b].event_hit = info[log[b].hit].id
-                    if log[b].open == 1:
-                        log[b].event_impulse += log[b].impulse
                         if log[b].impacts == 1:
                             log[b].t_first = t
                             log[b].u_in = u
                             log[b].zeta = zeta
                             log[b].u_out = NOT_YET
+                    if log[b].open == 1:
+                        log[b].event_impulse += log[b].impulse
             if log[b].impacts == 1 and touching == 0 and log[b].u_out == NOT_YET:
                 log[b].u_out = state[b].v.dot(log[b].zeta)  # separation: the first step out of contact
             log[b].touching = touching
