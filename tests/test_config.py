@@ -125,3 +125,23 @@ def test_bench_row_filter_refuses_text_that_matches_no_row(capsys, tmp_path):
     assert cli.main(["bench", "interleave", "--only", "=channel ci (the defaults)", "--only", "channel paper",
                      "--results", str(tmp_path), "--summary", str(tmp_path / "B.md")]) == 2
     assert "run different presets" in capsys.readouterr().err
+
+
+def test_a_broken_scene_file_or_output_folder_is_one_line(tmp_path, capsys):
+    # a user's scene with a syntax error, or one that raises at import, names the file and line;
+    # an output folder that cannot be made names the folder: each one line, exit 2, no traceback
+    bad = tmp_path / "broken.py"
+    bad.write_text("from dataclasses import dataclass\n\nPRESETS = {'ci': {}\n")
+    assert cli.main(["check", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"scene file {bad}, line 3" in err[0]
+    raising = tmp_path / "raising.py"
+    raising.write_text("import math\n\nx = math.sqrt(-1.0)\n")
+    assert cli.main(["check", str(raising)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"scene file {raising}, line 3: ValueError: math domain error" in err[0]
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert cli.main(["run", "hydrostatic", "--out", str(blocker / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--out {blocker / 'run'}: cannot create it" in err[0]

@@ -86,6 +86,10 @@ def cmd_run(args) -> int:
             import shutil
 
             shutil.rmtree(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(f"--out {out}: cannot create it ({err.strerror}); give a folder you can write to") from err
     backend.init(args.arch, cfg.numerics.precision)
     try:
         info = runner.run(sc, cfg, out, progress=not args.no_progress, resume=bool(args.resume))

@@ -27,7 +27,7 @@ from pathlib import Path
 from types import ModuleType
 
 from tmps import config as config_mod
-from tmps.errors import ConfigError, SceneNotFound
+from tmps.errors import ConfigError, SceneNotFound, TmpsError
 
 REPO_SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
@@ -109,11 +109,29 @@ class Scene:
         return (self.module.__doc__ or "").strip()
 
 
+def _scene_line(err: BaseException, path: Path) -> int | None:
+    """The line of the scene file where ``err`` was raised (the deepest frame in that file)."""
+    tb, line = err.__traceback__, None
+    while tb is not None:
+        if Path(tb.tb_frame.f_code.co_filename).resolve() == path.resolve():
+            line = tb.tb_lineno
+        tb = tb.tb_next
+    return line
+
+
 def load(name: str) -> Scene:
     path = find(name)
     spec = importlib.util.spec_from_file_location(f"tmps_scene_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except SyntaxError as err:
+        raise ConfigError(f"scene file {path}, line {err.lineno}: {err.msg}") from err
+    except TmpsError:
+        raise
+    except Exception as err:  # noqa: BLE001 - any failure of a user's file is reported as one line
+        line = _scene_line(err, path)
+        raise ConfigError(f"scene file {path}{f', line {line}' if line else ''}: {type(err).__name__}: {err}") from err
     for attr in ("Params", "PRESETS", "build"):
         if not hasattr(module, attr):
             raise SceneNotFound(f"{path}: not a tmps scene (missing {attr})")
