@@ -343,7 +343,7 @@ def erosion_rates(cfg, layout, u_star: float, g: float, t: float) -> dict:
     s, ab, d = cfg.scene, cfg.abrasion, cfg.numerics.spacing
     rho, rho_s = cfg.fluid.density, cfg.fluid.density * cfg.solid.density_ratio
     hours = t * ab.time_factor / 3600.0
-    solid = s.supply / 60.0 * (1.0 - s.porosity if s.supply_basis == "bulk" else 1.0)  # m^3/s of grains
+    solid = layout.feeder.solid_rate  # m^3/s of grains, as the feeder supplies them
     shares = dict(zip(CLASSES, (s.share1, s.share8, s.share32, s.share81)))
     per_class, total = {}, 0.0
     for c, share in shares.items():

@@ -1,4 +1,4 @@
-r"""The impulse-based bed wear model (the paper's section 2(3), eqs. 13-14).
+r"""The bed wear by gravel collisions (the paper's section 2(3), eqs. 13-14; or Sklar & Dietrich's energy).
 
 The erodible bed is a set of surface wall particles ("slots"), each the top
 of a column of wall and dummy particles beneath it (same position in the
