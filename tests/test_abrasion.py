@@ -361,9 +361,11 @@ def test_a_stream_of_gravel_on_one_spot_keeps_the_bed_valid():
                  bed_uv=uv, feeder=feeder, sinks=[((L, -1.0, -1.0), (9.0, 9.0, 9.0))], spare_bodies=700,
                  spare_particles=700)
     th = math.atan(slope)
-    # the paper's alpha_abr = 2 s/(kg m): wear past a spacing, the hard case for the columns and mesh
+    # the paper's alpha_abr = 2 s/(kg m): wear past a spacing, the hard case for the columns and mesh;
+    # every return to the bed counts (the sliding grains' slow ones too), so the spot takes its
+    # thousands of hits in a few simulated seconds
     cfg = make_cfg(numerics={"spacing": d}, physics={"gravity": [9.81 * math.sin(th), 0, -9.81 * math.cos(th)]},
-                   abrasion={"alpha": 2.0})
+                   abrasion={"alpha": 2.0}, solid={"impact_threshold": 0.0})
     lowest = np.inf
     with Simulation(cfg, lay) as sim:
         while sim.t < 8.0 and sim.bed.impacts.to_numpy().sum() < 2000:
@@ -401,11 +403,14 @@ def test_a_gravel_resting_on_the_bed_wears_it_no_more():
     # a class-8 gravel set down on the bed in still water settles within a few tenths of a second
     # (it rattles first: measured 95 collisions in 0.45 s, each of its small rebounds one); once it
     # rests, its steps of contact go on (the repulsion holds it up every step) but open no
-    # collision, so the bed's wear stays as it is to the bit
+    # collision, so the bed's wear stays as it is to the bit. Every return counts here
+    # (solid.impact_threshold = 0), so that the rattle wears first; at the default threshold its
+    # slow returns are no collisions at all
     from tmps.app import scene
 
     sc = scene.load("gravel_drop")
-    cfg = sc.config("class8", [{"scene": {"release_height": 0.0, "depth": 0.08}, "run": {"t_end": 0.8}}])
+    cfg = sc.config("class8", [{"scene": {"release_height": 0.0, "depth": 0.08}, "run": {"t_end": 0.8},
+                               "solid": {"impact_threshold": 0.0}}])
     with Simulation(cfg, sc.build(cfg)) as sim:
         while sim.t < 0.55:
             sim.advance()
@@ -417,6 +422,26 @@ def test_a_gravel_resting_on_the_bed_wears_it_no_more():
     assert steps > 200  # in contact nearly every one of the 250 steps
     assert after["class_contacts"].sum() == before["class_contacts"].sum()
     assert np.array_equal(after["wear"], before["wear"]) and before["wear"].max() > 0
+
+
+@pytest.mark.slow
+def test_a_gravel_set_down_on_the_bed_makes_no_collision_at_the_default_threshold():
+    # the same class-8 gravel set down on the bed: its rattle returns to the bed at a few cm/s, far
+    # under 0.2 of its settling velocity (about 0.7 m/s at d = 1 cm), so none of its contacts is a
+    # collision and the bed does not wear; a drop from 3 cm (about 0.5 m/s at impact) is one
+    from tmps.app import scene
+
+    sc = scene.load("gravel_drop")
+    worn = {}
+    for h in (0.0, 0.03):
+        cfg = sc.config("class8", [{"scene": {"release_height": h, "depth": 0.08}, "run": {"t_end": 0.4}}])
+        with Simulation(cfg, sc.build(cfg)) as sim:
+            while sim.t < 0.4 - 1e-9:
+                sim.advance()
+            a = sim.bed.to_numpy()
+            worn[h] = (int(a["class_contacts"].sum()), int(a["class_impacts"].sum()), float(a["wear"].max()))
+    assert worn[0.0][1] > 100 and worn[0.0][0] == 0 and worn[0.0][2] == 0.0  # in contact, no collision
+    assert worn[0.03][0] >= 1 and worn[0.03][2] > 0.0
 
 
 def test_sklar_dietrich_estimate_has_the_published_form():

@@ -166,44 +166,56 @@ def test_report_makes_every_figure(ci_run):
 
 
 @pytest.mark.slow
-def test_saltation_tracker_measures_a_hop():
-    # one single-particle gravel driven by hand over a flat bed: contact at x = 0, a flight up to
-    # 3 cm clearance, contact at x = 0.2 m (one hop: 0.2 m long, 3 cm high), then a 2 mm rattle
-    # (below hop_min = 0.5 d = 1 cm: not a hop) and a contact at x = 0.25 m
+def test_a_hop_runs_from_one_bed_collision_to_the_next_and_rolling_does_not_end_it():
+    # one single-particle gravel driven by hand over a flat bed (tmps.solids.saltation): a collision
+    # at x = 0, a flight up to 3 cm clearance, a collision at x = 0.2 m (hop 1: 0.2 m long, 3 cm high);
+    # then it rolls on the bed to x = 0.5 m, with a slow return (rattle, log.started = 0: no collision)
+    # on the way, and hops up to 2 cm to a collision at x = 0.7 m (hop 2: from 0.2 m, so 0.5 m long,
+    # 2 cm high); a collision with a side wall (horizontal normal) in flight ends nothing
     from helpers import make_cfg
     from tmps.simulation import BodySpec, Layout, Simulation
     from tmps.state import Kind
 
     d = 0.02
-    ax = (np.arange(20) + 0.5) * d
+    ax = (np.arange(40) + 0.5) * d
     bed = np.stack(np.meshgrid(ax, ax[:3], [-0.5 * d], indexing="ij"), -1).reshape(-1, 3)
-    lay = Layout(x=bed, kind=np.full(len(bed), Kind.WALL), normal=np.tile([0, 0, 1.0], (len(bed), 1)),
+    side = np.array([[0.4, -0.5 * d, 0.03]])
+    lay = Layout(x=np.vstack([bed, side]), kind=np.full(len(bed) + 1, Kind.WALL),
+                 normal=np.vstack([np.tile([0, 0, 1.0], (len(bed), 1)), [[0, 1.0, 0]]]),
                  lo=(-1, -1, -1), hi=(1, 1, 1), bodies=[BodySpec(offsets=[[0, 0, 0]], centre=(0.01, 0.03, 0.5 * d))],
                  saltation={"width": 0.06, "dip": 0.0, "dip_width": 0.0, "min_height": 0.5 * d})
     with Simulation(make_cfg(numerics={"spacing": d}), lay) as sim:
         p, b = sim.particles, sim.bodies
-        kinds = p.to_numpy(("kind",))["kind"]
-        solid = int(np.nonzero(kinds == Kind.SOLID)[0][0])
-        wall = int(np.nonzero(kinds == Kind.WALL)[0][0])
+        a = p.to_numpy(("kind", "normal"))
+        solid = int(np.nonzero(a["kind"] == Kind.SOLID)[0][0])
+        floor = int(np.nonzero((a["kind"] == Kind.WALL) & (a["normal"][:, 2] == 1.0))[0][0])
+        wall = int(np.nonzero((a["kind"] == Kind.WALL) & (a["normal"][:, 1] == 1.0))[0][0])
 
-        def step(x, clearance, contact):
+        def step(x, clearance, hit, collision):
             c = np.array([x, 0.03, 0.5 * d + clearance])
             b.state.c[0] = c.tolist()
             p.dyn.x[solid] = c.tolist()
-            b.log.touching[0] = int(contact)
-            b.log.hit[0] = wall if contact else -1
+            b.log.touching[0] = int(hit >= 0)
+            b.log.hit[0] = hit
+            b.log.started[0] = int(collision)
             sim.saltation.update(sim)
 
-        path = [(0.0, 0.0, True)] + [(0.02 * k, 0.03 * np.sin(np.pi * k / 10), False) for k in range(1, 10)]
-        path += [(0.2, 0.0, True), (0.22, 0.002, False), (0.24, 0.001, False), (0.25, 0.0, True)]
-        for x, h, touch in path:
-            step(x, h, touch)
+        path = [(0.0, 0.0, floor, True)] + [(0.02 * k, 0.03 * np.sin(np.pi * k / 10), -1, False) for k in range(1, 10)]
+        path += [(0.2, 0.0, floor, True)]
+        path += [(0.2 + 0.02 * k, 0.0, floor, False) for k in range(1, 6)]         # rolling
+        path += [(0.32, 0.002, -1, False), (0.34, 0.0, floor, False)]              # a rattle: no collision
+        path += [(0.34 + 0.02 * k, 0.0, floor, False) for k in range(1, 9)]        # rolling to x = 0.5
+        path += [(0.5 + 0.02 * k, 0.02 * np.sin(np.pi * k / 10), -1, False) for k in range(1, 10)]
+        path[-5] = (path[-5][0], path[-5][1], wall, True)                          # a side-wall collision
+        path += [(0.7, 0.0, floor, True)]
+        for x, h, hit, collision in path:
+            step(x, h, hit, collision)
         rec = sim.saltation.to_numpy()
         per = sim.saltation.per_class(b)
-    assert rec["contacts"][0] == 3  # the first contact and two landings
-    assert rec["hops"][0] == 1
-    assert per["1"]["hop_length"] == pytest.approx(0.2)
-    assert per["1"]["hop_height"] == pytest.approx(0.03 * np.sin(np.pi / 2), rel=1e-9)
+    assert rec["contacts"][0] == 3  # the bed collisions: the first and two landings
+    assert rec["hops"][0] == 2
+    assert per["1"]["hop_length"] == pytest.approx((0.2 + 0.5) / 2)
+    assert per["1"]["hop_height"] == pytest.approx((0.03 + 0.02) / 2, rel=1e-9)
 
 
 @pytest.mark.slow

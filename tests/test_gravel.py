@@ -217,9 +217,10 @@ def test_drop_wears_the_bed_under_the_impact(single_drop, tmp_path):
     # one step of repulsion on the bed (measured: one each, 5 impacts)
     k = CLASS_INDEX[1]
     assert bed["wear"].max() > 0 and bed["class_impacts"][k] >= r["rows"][-1]["impacts0"] >= 1
-    # and every contact event (the paper's collision: a run of steps in touch) the bed books is one
-    # the body's own log counts: the drop touches nothing but the erodible floor
-    assert bed["class_contacts"][k] == r["rows"][-1]["impacts0"]
+    # and every collision the bed books is a contact the body's own log counts (the drop touches
+    # nothing but the erodible floor), the first impact (0.27 m/s, over 0.2 w_s = 0.10 m/s) among
+    # them; the slow returns of its later rattle are contacts but no collisions
+    assert 1 <= bed["class_contacts"][k] <= r["rows"][-1]["impacts0"]
     assert np.allclose(bed["wear_class"][:, k], bed["wear"], rtol=1e-12)
     assert bed["wear"].max() <= r["cfg"].abrasion.alpha * bed["class_impulse"][k] * d * (1 + 1e-12)
 

@@ -165,7 +165,8 @@ def cmd_bench(args) -> int:
 def cmd_calibrate(args) -> int:
     from tmps.app import calibrate
 
-    return calibrate.abrasion(args) if args.what == "abrasion" else calibrate.restitution(args)
+    return {"abrasion": calibrate.abrasion, "restitution": calibrate.restitution,
+            "settling": calibrate.settling}[args.what](args)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -238,14 +239,17 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("calibrate", help="calibrate a model parameter (a record, as tmps bench writes)")
-    p.add_argument("what", choices=("restitution", "abrasion"),
-                   help="restitution: alpha_res of the wall repulsion; abrasion: the wear parameter for a target depth")
+    p.add_argument("what", choices=("restitution", "abrasion", "settling"),
+                   help="restitution: alpha_res of the wall repulsion; abrasion: the wear parameter for a target "
+                        "depth; settling: terminal velocity per class against drag laws")
     p.add_argument("run_dir", nargs="?", help="abrasion: a finished run with an erodible bed")
     p.add_argument("--target-depth", type=float, dest="target_depth", help="abrasion: mean wear to reach (mm)")
     p.add_argument("--window", help="abrasion: X0,X1 (m): the streamwise part of the bed the mean is taken over")
     p.add_argument("--alphas", default="0.3,0.5,0.7,1.0", help="alpha_res values to sweep (comma-separated)")
     p.add_argument("--classes", default="1,8,32,81", help="gravel classes to drop (comma-separated)")
     p.add_argument("--target", type=float, default=0.5, help="restitution coefficient to reach (the paper: 0.5)")
+    p.add_argument("--spacings", default="0.02,0.01", help="settling: particle spacings d (m, comma-separated)")
+    p.add_argument("--drag", choices=("resolved", "corrected"), help="settling: solid.drag for the runs")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     record_args(p)
     p.add_argument("--quick", action="store_true", help="release close to the bed (smoke check)")

@@ -128,6 +128,18 @@ class Solid:
                                         "when closer than this")
     gravel_restitution: float = param(0.5, "", 0.0, 1.0,
                                       doc="restitution of gravel-gravel contacts (the paper's wall e)")
+    drag: str = param("resolved", choices=("resolved", "corrected"),
+                      doc="fluid force on a gravel: resolved (the pressure and collisions on its particles) or "
+                          "corrected (its part beyond buoyancy scaled by 1 / (1 + a (D/d)^-p), the excess drag of "
+                          "a gravel a few particles across; tmps calibrate settling)")
+    drag_excess: float = param(6.8, "", 0.0, 100.0, doc="a of the resolved drag's excess C_res / C_law = 1 + a (D/d)^-p")
+    drag_excess_power: float = param(1.65, "", 0.1, 5.0, doc="p of the resolved drag's excess 1 + a (D/d)^-p")
+    impact_threshold: float = param(0.2, "w_s", 0.0, 2.0,
+                                    doc="a gravel's return to the wall is a collision (it wears the bed and "
+                                        "ends a hop) only at a normal speed of at least this share of its "
+                                        "settling velocity; slower returns are a gravel rolling over the "
+                                        "wall's particles (0: every return; in the ci channel the contacts of "
+                                        "classes 8 and 32 leave a gap between 0.2 and 0.3 w_s)")
 
 
 @dataclass(frozen=True)
@@ -342,6 +354,7 @@ class Derived:
     dt_visc: float       # viscous limit on dt (inf when nu = 0)
     dt_force: float      # body-force limit on dt
     gravity: tuple
+    impact_coef: float   # least collision speed / sqrt(D), m^0.5/s: impact_threshold x sqrt(4 R g / 3)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -371,6 +384,9 @@ def derive(cfg: Config) -> Derived:
         dt_visc=(num.viscous_number * d * d / nu) if nu > 0 else math.inf,
         dt_force=(num.force_number * math.sqrt(d / gmag)) if gmag > 0 else math.inf,
         gravity=tuple(g),
+        # Ferguson & Church's (2004) inertial settling velocity w_s = sqrt(4 R g D / (3 C2)),
+        # natural grains C2 = 1, R = s - 1: the collision threshold is impact_threshold x w_s
+        impact_coef=cfg.solid.impact_threshold * math.sqrt(4.0 * max(cfg.solid.density_ratio - 1.0, 0.0) * gmag / 3.0),
     )
 
 

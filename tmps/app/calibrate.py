@@ -6,6 +6,9 @@ energy model's time factor) that gives a target mean wear, scaled from a finishe
 
 ``tmps calibrate restitution``: alpha_res of the wall repulsion from the gravel drop.
 
+``tmps calibrate settling``: the terminal velocity of each class in a tall still-water column
+against the drag laws of Ferguson & Church (2004) and Cheng (1997) (:func:`settle`).
+
 The paper's calibration (section 2(2)): a gravel falling in still water
 hits the bed; alpha_res is set so that the restitution coefficient of the
 first impact, e = -u_out / u_in (normal centroid velocity at separation over
@@ -98,6 +101,96 @@ def restitution(args) -> int:
     results, summary = ("runs/bench/records", None) if args.quick else (args.results, args.summary)
     write_record("calibrate_restitution", "Restitution calibration of the wall repulsion (gravel drop in still water)",
                  lines, args.arch, results, summary)  # the command line as given (--target and --quick too)
+    return 0
+
+
+#: Cheng (1997, J. Hydraul. Eng. 123(2)) for natural sediment: w D / nu = (sqrt(25 + 1.2 D*^2) - 5)^1.5
+def cheng_velocity(diameter: float, s: float, nu: float, g: float = 9.81) -> float:
+    nu = max(nu, 1e-6)  # an inviscid run is read at water's viscosity (the drag laws need one)
+    dstar = diameter * ((s - 1.0) * g / nu ** 2) ** (1.0 / 3.0)
+    return nu / diameter * (np.sqrt(25.0 + 1.2 * dstar ** 2) - 5.0) ** 1.5
+
+
+#: the share of the fall (by distance) the terminal velocity is read over, and the share before it
+#: that must agree within STEADY for the fall to count as steady
+WINDOW, STEADY = 0.35, 0.05
+#: extra fall (m) before the reading window: the column's start-up swing
+RUN_IN = 0.4
+
+
+def settle(cls: int, spacing: float, over: list[dict] | None = None) -> dict:
+    """One gravel settling in a still-water column tall enough to reach its terminal velocity.
+
+    The release height is 1.5 w^2 / g' + 8 D + ``RUN_IN`` (w from Ferguson & Church, g' = g (s - 1)
+    / (s + 1/2) with the added mass: about twice the distance to 95 % of w, the reading window, and
+    the run-in over which the water's start-up swing dies out: a grain released at t = 0 falls in
+    stops and starts for about 1 s); the
+    column is 5 D wide (at least 10 spacings); the run stops when the gravel's lowest particle is
+    within one D of the bed. The terminal velocity is the mean sinking speed (a straight-line fit
+    of the centroid's height against time) over the last ``WINDOW`` of the fall; the fit over the
+    ``WINDOW`` before it says whether the speed had levelled off."""
+    sc = scene.load("gravel_drop")
+    probe = sc.config("ci", [{"numerics": {"spacing": spacing}, "scene": {"cls": cls}}] + (over or []))
+    diam = gravel.nominal_diameter(cls, spacing)
+    s, g = probe.solid.density_ratio, float(np.linalg.norm(probe.physics.gravity))
+    nu = probe.fluid.viscosity if probe.fluid.viscosity > 0 else 1e-6
+    ws = gravel.terminal_velocity(diam, s, nu, g)
+    release = 1.5 * ws ** 2 / (g * (s - 1.0) / (s + 0.5)) + 8.0 * diam + RUN_IN
+    depth = release + 2.0 * diam + 4.0 * spacing
+    cfg = sc.config("ci", [{"numerics": {"spacing": spacing},
+                            "scene": {"cls": cls, "depth": depth, "release_height": release, "width_diameters": 5.0,
+                                      "min_width": 10 * spacing, "freeboard": 0.5, "erodible": False},
+                            "run": {"t_end": 20.0 * release / ws + 1.0}}] + (over or []))
+    layout = sc.build(cfg)
+    t0 = time.perf_counter()
+    rows = []
+    with Simulation(cfg, layout) as sim:
+        z0 = float(sim.bodies.state.c[0][2])
+        low = z0 - release  # the centroid's height when its lowest particle is on the bed
+        while sim.t < cfg.run.t_end and sim.bodies.log.impacts[0] == 0:
+            sim.advance()
+            z = float(sim.bodies.state.c[0][2])
+            rows.append((sim.t, z))
+            if z - low < diam:
+                break
+        n, steps = sim.particles.n, sim.step
+    t, z = np.array(rows).T
+    fallen = (z0 - z) / max(z0 - z[-1], 1e-12)
+    late = fallen >= 1.0 - WINDOW
+    before = (fallen >= 1.0 - 2 * WINDOW) & ~late
+    w_late = -np.polyfit(t[late], z[late], 1)[0] if late.sum() > 2 else float("nan")
+    w_before = -np.polyfit(t[before], z[before], 1)[0] if before.sum() > 2 else float("nan")
+    return {"cls": cls, "spacing": spacing, "diameter": diam, "particles": n, "steps": steps,
+            "fall": float(z0 - z[-1]), "terminal": float(w_late), "before": float(w_before),
+            "steady": bool(abs(w_before / w_late - 1.0) <= STEADY), "ferguson_church": ws,
+            "cheng": float(cheng_velocity(diam, s, nu, g)), "wall": time.perf_counter() - t0}
+
+
+def settling(args) -> int:
+    """``tmps calibrate settling``: terminal velocity per class and spacing against two drag laws."""
+    backend.init(args.arch, "f64")
+    classes = [int(c) for c in args.classes.split(",")]
+    spacings = [float(v) for v in args.spacings.split(",")]
+    over = [{"solid": {"drag": args.drag}}] if args.drag else []
+    lines = ["| class | d (cm) | D (cm) | D/d | particles | fall (m) | terminal (m/s) | the window before (m/s) "
+             "| Ferguson & Church (m/s) | gap | Cheng (m/s) | gap | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for d in spacings:
+        for cls in classes:
+            r = settle(cls, d, over)
+            print(f"class {cls} d {d:g} m: {r['terminal']:.3f} m/s (before {r['before']:.3f}), Ferguson & Church "
+                  f"{r['ferguson_church']:.3f}, Cheng {r['cheng']:.3f} m/s; {r['wall']:.0f} s", flush=True)
+            steady = "" if r["steady"] else " (not steady)"
+            lines.append(f"| {cls} | {100 * d:g} | {100 * r['diameter']:.2f} | {r['diameter'] / d:.2f} | {r['particles']} "
+                         f"| {r['fall']:.2f} | {r['terminal']:.3f}{steady} | {r['before']:.3f} | {r['ferguson_church']:.3f} "
+                         f"| {100 * (r['terminal'] / r['ferguson_church'] - 1):+.0f} % | {r['cheng']:.3f} "
+                         f"| {100 * (r['terminal'] / r['cheng'] - 1):+.0f} % | {r['wall']:.0f} |")
+    lines += ["", f"Still water, a column 5 D wide; terminal: the mean sinking speed over the last {WINDOW:.0%} of the "
+              f"fall (not steady: it differs by more than {STEADY:.0%} from the {WINDOW:.0%} before). Drag laws for "
+              "natural grains: Ferguson & Church (2004, C1 = 18, C2 = 1), Cheng (1997)."]
+    results, summary = ("runs/bench/records", None) if args.quick else (args.results, args.summary)
+    write_record("calibrate_settling", "Settling velocity of gravel in still water against drag laws",
+                 lines, args.arch, results, summary)
     return 0
 
 

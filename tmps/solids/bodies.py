@@ -73,8 +73,8 @@ import taichi as ti
 from tmps.parallel import hostio
 from tmps.errors import TmpsError
 from tmps.solids.gravel import CLASSES as GRAVEL_CLASSES
-from tmps.mps.operators import nearest_face
-from tmps.state import Kind
+from tmps.mps.operators import nearest_face, weight_sq
+from tmps.state import Kind, f64x3
 
 FLUID = int(Kind.FLUID)
 WALL = int(Kind.WALL)
@@ -110,7 +110,9 @@ def body_types():
                           zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32, started=ti.i32,
                           open=ti.i32, closed=ti.i32, event_impulse=float, event_un=float, event_hit=ti.i32)
     # pairs: the body's approaching gravel-gravel pairs this step (the collision shares its impulse)
-    work = ti.types.struct(pairs=ti.i32)
+    # withheld: the momentum of the fluid force a corrected drag did not give the body (rigidify), handed
+    # back to the fluid next to it (return_drag); wsum: the kernel weights it is shared out by
+    work = ti.types.struct(pairs=ti.i32, withheld=vec3, wsum=float)
     return state, info, log, work
 
 
@@ -372,12 +374,26 @@ def index_members(n: ti.i32, info: ti.template(), first: ti.template(), table: t
 
 @ti.kernel
 def rigidify(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
-             binfo: ti.template(), table: ti.template(), width: ti.i32, m_p: float):
-    """Reset each cluster to the rigid motion with the same linear and angular momentum."""
+             binfo: ti.template(), table: ti.template(), width: ti.i32, work: ti.template(), m_p: float, dv: ti.template(),
+             surface: ti.template(), corrected: ti.i32, g: f64x3, dt: float, ratio: float,
+             rho_s: float, d: float, excess: float, power: float):
+    """Reset each cluster to the rigid motion with the same linear and angular momentum.
+
+    With ``corrected``, the fluid's part of the change (all of it but gravity and the gravel-gravel
+    impulses ``dv``) less the buoyancy of the submerged share f of the body's particles (those not
+    on the free surface), -f g dt / s, is scaled by kappa = 1 / (1 + a (D/d)^-p): the resolved
+    drag of a gravel D/d particles across exceeds the drag law's by 1 + a (D/d)^-p (measured in
+    still water by ``tmps calibrate settling``). The linear momentum the body does not take,
+    (1 - kappa) M times that part, is handed back to the fluid next to it (:func:`return_drag`)."""
+    gf = ti.cast(g, float)
     for b in range(nbodies):
+        work[b].withheld = ti.Vector([0.0, 0.0, 0.0])
         if binfo[b].alive == 1:
             dp = ti.Vector([0.0, 0.0, 0.0])
             dl = ti.Vector([0.0, 0.0, 0.0])
+            dpc = ti.Vector([0.0, 0.0, 0.0])
+            dlc = ti.Vector([0.0, 0.0, 0.0])
+            wet = 0
             R = quat_mat(state[b].q)
             for m in range(binfo[b].count):  # the body's particles in id order
                 i = table[b * width + m]
@@ -385,15 +401,58 @@ def rigidify(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti
                 dvi = dyn[i].v - (state[b].v + state[b].w.cross(r))
                 dp += dvi
                 dl += r.cross(dvi)
-            state[b].v += dp / binfo[b].count
-            state[b].L += m_p * dl
+                dpc += dv[i]
+                dlc += r.cross(dv[i])
+                wet += 1 - surface[i]
+            n = binfo[b].count
+            if corrected == 1:
+                diameter = ti.pow(6.0 * binfo[b].mass / (ti.math.pi * rho_s), 1.0 / 3.0)
+                kappa = 1.0 / (1.0 + excess * ti.pow(diameter / d, -power))
+                buoyancy = -(wet / n) * gf * dt / ratio
+                fluid = (dp - dpc) / n - gf * dt - buoyancy
+                state[b].v += dpc / n + gf * dt + buoyancy + kappa * fluid
+                work[b].withheld = (1.0 - kappa) * binfo[b].mass * fluid
+                state[b].L += m_p * (dlc + kappa * (dl - dlc))
+            else:
+                state[b].v += dp / n
+                state[b].L += m_p * dl
             state[b].w = omega(state[b].q, binfo[b].inv_inertia, state[b].L)
+
+
+@ti.kernel
+def return_drag(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(),
+                binfo: ti.template(), table: ti.template(), width: ti.i32, work: ti.template(), re: float,
+                m_f: float):
+    """Hand each body's withheld momentum (:func:`rigidify`, corrected drag) to the fluid particles
+    within ``re`` of its particles, in proportion to the MPS weight w(r) of each pair. Each body's
+    weights are summed over its members in id order, and each fluid particle gathers over its own
+    neighbour row, so the sums do not depend on the number of threads."""
+    for b in range(nbodies):
+        wsum = 0.0
+        if binfo[b].alive == 1 and work[b].withheld.norm_sqr() > 0.0:
+            for m in range(binfo[b].count):
+                i = table[b * width + m]
+                for k in range(rows.start[i], rows.near_end[i]):
+                    j = rows.j[k]
+                    if info[j].kind == FLUID:
+                        wsum += weight_sq((dyn[j].x - dyn[i].x).norm_sqr(), re)
+        work[b].wsum = wsum
+    for j in range(n):
+        if info[j].kind == FLUID:
+            dp = ti.Vector([0.0, 0.0, 0.0])
+            for k in range(rows.start[j], rows.near_end[j]):
+                i = rows.j[k]
+                if info[i].kind == SOLID:
+                    b = info[i].body
+                    if work[b].wsum > 0.0:
+                        dp += work[b].withheld * (weight_sq((dyn[j].x - dyn[i].x).norm_sqr(), re) / work[b].wsum)
+            dyn[j].v += dp / m_f
 
 
 @ti.kernel
 def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), state: ti.template(), binfo: ti.template(),
           table: ti.template(), width: ti.i32, log: ti.template(), dist: float, alpha: float, t: float,
-          d: float, dt: float):
+          d: float, dt: float, impact_coef: float, rho_s: float):
     """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it.
 
     A collision (eq. 13's) opens on the step the repulsion first acts on a gravel that was out of
@@ -401,7 +460,11 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
     the first step it does not (the gravel moves away, rests or rolls): ``log.closed`` is 1 on that
     step, with the collision's impulse, its initial normal velocity and the wall particle it began
     on. Steps of resting or rolling contact after it open nothing: only a gravel that left the wall
-    and comes back begins a new one."""
+    and comes back begins a new one, and only if it comes back at a normal speed of at least
+    ``impact_coef`` sqrt(D) (``Derived.impact_coef``: a share of its settling velocity, D its nominal
+    diameter from its mass and ``rho_s``). A slower return (a grain rattled on the bed by the
+    pressure noise) is repelled the same way but books no collision: ``log.impacts`` counts every
+    contact, ``log.started`` only the collisions."""
     for b in range(nbodies):
         log[b].impulse = 0.0
         log[b].hit = -1
@@ -438,11 +501,13 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
                     log[b].impulse_sum += log[b].impulse
                     if log[b].touching == 0:
                         log[b].impacts += 1
-                        log[b].started = 1
-                        log[b].open = 1  # a collision begins: approaching, out of contact before
-                        log[b].event_impulse = 0.0
-                        log[b].event_un = u
-                        log[b].event_hit = info[log[b].hit].id
+                        diameter = ti.pow(6.0 * binfo[b].mass / (ti.math.pi * rho_s), 1.0 / 3.0)
+                        if -u >= impact_coef * ti.sqrt(diameter):
+                            log[b].started = 1
+                            log[b].open = 1  # a collision begins: approaching fast enough, out of contact before
+                            log[b].event_impulse = 0.0
+                            log[b].event_un = u
+                            log[b].event_hit = info[log[b].hit].id
                         if log[b].impacts == 1:
                             log[b].t_first = t
                             log[b].u_in = u

@@ -1,21 +1,23 @@
-r"""Saltation statistics per gravel: bed contacts, hop length and hop height (the paper's Figs. 8-9).
+r"""Saltation statistics per gravel: bed collisions, hop length and hop height (the paper's Figs. 8-9).
 
-Each step, a gravel is in *bed contact* when the wall repulsion touched it
-and the touched wall particle nearest its centroid belongs to the bed (its
-normal has a z component above 0.5: the side walls' are horizontal). Its
-*clearance* is the lowest of its solid particles' heights above the bed
-surface less d/2 (0 when a particle's cube sits on the bed),
+A *bed collision* is a collision of the wall repulsion's books
+(:func:`tmps.solids.bodies.repel`: the gravel came back to the wall fast
+enough to count, ``log.started``) that began on a bed particle (its normal
+has a z component above 0.5: the side walls' are horizontal). These are the
+same events that wear the bed. A *hop* runs from one bed collision to the
+next: its length is the streamwise distance the centroid travelled between
+them, its height the largest clearance in between, where the clearance is
+the lowest of the gravel's solid particles' heights above the bed surface
+less d/2 (0 when a particle's cube sits on the bed),
 
 .. math::
    h = \min_{i \in k} \left(z_i - z_b(y_i)\right) - d/2,
 
 with the bed surface :math:`z_b(y)` of the channel's section (the wear,
-sub-particle, is left out). A *hop* runs from the last step of one contact
-to the first step of the next: its length is the streamwise distance the
-centroid travelled, its height the largest clearance in between. Hops
-lower than ``min_height`` (the rattle of a gravel rolling or sliding on the
-bed, which the repulsion turns into micro-bounces) are not counted; the
-contact still restarts the hop.
+sub-particle, is left out). Rolling, sliding or resting between two
+collisions does not end a hop; the fall from the feeder to the first
+collision is not one. Hops lower than ``min_height`` are not counted (the
+collision still starts the next one).
 """
 
 import numpy as np
@@ -46,7 +48,7 @@ class Saltation:
         self.section = (float(width), float(dip), float(dip_width))
         self.min_height = float(min_height)
         fb = ti.FieldsBuilder()
-        rec = ti.types.struct(airborne=ti.i32, touched=ti.i32, x_lift=float, h_max=float, clear=float,
+        rec = ti.types.struct(touched=ti.i32, x_lift=float, h_max=float, clear=float,
                               contacts=ti.i32, hops=ti.i32, hop_len=float, hop_h=float)
         self.rec = rec.field(layout=ti.Layout.SOA)
         fb.dense(ti.i, self.capacity).place(self.rec)
@@ -60,7 +62,7 @@ class Saltation:
               sim.derived.d)
 
     #: the record's state (checkpoints); ``clear`` is found again each step
-    NAMES = ("airborne", "touched", "x_lift", "h_max", "contacts", "hops", "hop_len", "hop_h")
+    NAMES = ("touched", "x_lift", "h_max", "contacts", "hops", "hop_len", "hop_h")
 
     def to_numpy(self) -> dict:
         """Every slot's record, by name (`tmps.parallel.hostio`: one kernel)."""
@@ -70,7 +72,7 @@ class Saltation:
         hostio.write(self._io, a, 0, self.capacity, self.capacity)
 
     def per_class(self, bodies) -> dict:
-        """class -> {gravel, contacts, hops, mean hop length (m), mean hop height (m)} over every gravel
+        """class -> {gravel, contacts (bed collisions), hops, mean hop length (m), mean hop height (m)} over every gravel
         of the run (the deleted ones too: their records stay in their slots)."""
         a = self.to_numpy()
         used = bodies.used
@@ -104,23 +106,18 @@ def track(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), s
     for b in range(nbodies):
         if binfo[b].alive == 1:
             j = log[b].hit
-            contact = log[b].touching == 1 and j >= 0
-            if contact:
-                contact = info[j].normal[2] > 0.5
+            collision = log[b].started == 1 and j >= 0
+            if collision:
+                collision = info[j].normal[2] > 0.5
             xc = state[b].c[0]
-            if contact:
-                # a landing ends a hop if the gravel had touched the bed before (the fall from the
-                # feeder to the first contact is not a hop)
-                if rec[b].airborne == 1 or rec[b].touched == 0:
-                    if rec[b].touched == 1 and rec[b].h_max >= min_height:
-                        rec[b].hops += 1
-                        rec[b].hop_len += xc - rec[b].x_lift
-                        rec[b].hop_h += rec[b].h_max
-                    rec[b].contacts += 1  # contact events: the first contact and every landing
+            if collision:
+                if rec[b].touched == 1 and rec[b].h_max >= min_height:  # the fall from the feeder is no hop
+                    rec[b].hops += 1
+                    rec[b].hop_len += xc - rec[b].x_lift
+                    rec[b].hop_h += rec[b].h_max
+                rec[b].contacts += 1
                 rec[b].touched = 1
-                rec[b].airborne = 0
                 rec[b].x_lift = xc
                 rec[b].h_max = 0.0
-            else:
-                rec[b].airborne = 1
+            elif rec[b].touched == 1:
                 rec[b].h_max = ti.max(rec[b].h_max, rec[b].clear)
