@@ -54,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmps.api import (TAU_C, ConfigError, GravelFeeder, InflowSpec, Kind, Layout, bed_summary, figure, geometry,
-                      gravel, param, save_figure, sklar_dietrich)
+                      gravel, param, save_figure, sklar_dietrich, spots)
 
 CLASSES = (1, 8, 32, 81)
 LAYERS = 3  # one wall and two dummy layers, everywhere
@@ -271,6 +271,10 @@ def measure(sim) -> dict:
     return row
 
 
+#: the longest deep-spot spacing looked for (m): the paper's Fig. 4 has 0.6-0.7 m
+SPOT_MAX_LAG = 2.0
+
+
 def finish(sim, layout) -> None:
     """The feeder's and the saltation tracker's books go into the summary."""
     layout.extra["feeder"] = sim.feeder.summary() if sim.feeder is not None else {}
@@ -285,6 +289,11 @@ def finish(sim, layout) -> None:
         layout.extra["wear_centre"] = float(w[centre].mean()) if centre.any() else 0.0
         layout.extra["wear_walls"] = float(w[walls].mean()) if walls.any() else 0.0
         layout.extra["bed"] = bed_summary(b, sim.derived.d)
+        layout.extra["central_third"] = spots.central_shares(b, W, b["class_names"])
+        x = b["x0"][:, 0]
+        lo, hi = x.min() + 0.4 * (x.max() - x.min()), x.max() - 0.05 * (x.max() - x.min())
+        xc, prof = spots.centreline(b["x0"], w, W, W / 12, lo, hi, sim.derived.d)
+        layout.extra["spots"] = {**spots.spot_spacing(prof, sim.derived.d, SPOT_MAX_LAG), "window": [float(lo), float(hi)]}
 
 
 def summarize(series, cfg, layout) -> dict:
@@ -309,6 +318,7 @@ def summarize(series, cfg, layout) -> dict:
     for c in CLASSES:
         D = gravel.nominal_diameter(c, d)
         row = {"diameter_m": D, "tau_star": shields(u_star, D, cfg.solid.density_ratio, g),
+               "w_f": gravel.terminal_velocity(D, cfg.solid.density_ratio, 1e-6, g), "u_star": u_star,
                "fed": fed.get(str(c), {}).get("count", 0), "share_fed": fed.get(str(c), {}).get("share", 0.0),
                "wear_share": wear_cls.get(str(c), {}).get("wear_share", 0.0),
                "mean_impulse": wear_cls.get(str(c), {}).get("mean_impulse", 0.0),
@@ -330,7 +340,8 @@ def summarize(series, cfg, layout) -> dict:
            "wear_walls_mean": layout.extra.get("wear_walls", 0.0),
            "gravel_fed": int(series["gravel_in"][-1]), "gravel_out": int(series["gravel_out"][-1]),
            "max_leaks": int(series["leaks"].max()), "water_books_close": bool(books_close),
-           "classes": classes, "erosion": erosion}
+           "classes": classes, "erosion": erosion,
+           "central_third": layout.extra.get("central_third", {}), "spots": layout.extra.get("spots", {})}
     out["headline"] = (f"Q {q_meas:.3f} m^3/s (set {s.discharge:.3f}), depth {h_meas:.3f} m (normal {h_n:.3f}), "
                        f"velocity {u_meas:.2f} m/s (normal {u_n:.2f}); {out['gravel_fed']} gravel fed")
     return out
@@ -404,14 +415,19 @@ def report(run_dir, series, meta) -> list[str]:
     taus = [cls[c]["tau_star"] for c in cls]
     fig = figure(figsize=(9.6, 4.0))
     ax1, ax2 = fig.subplots(1, 2)
+    sd = {c: hop_relations(cls[c]) for c in cls}
     for ax, key, label in ((ax1, "hop_length_m", "mean hop length (m)"), (ax2, "hop_height_m", "mean hop height (m)")):
         vals = [cls[c][key] if cls[c]["hops"] else np.nan for c in cls]
-        ax.plot(taus, vals, "o-")
+        ax.plot(taus, vals, "o-", label="tmps")
+        ax.plot(taus, [sd[c][key] for c in cls], "s--", mfc="none", label=f"Sklar & Dietrich (2004), tau*_c = {TAU_C:g}")
+        ax.legend(fontsize=7)
         for c, tau, val in zip(cls, taus, vals):
             ax.annotate(f"class {c}", (tau, val), fontsize=7, textcoords="offset points", xytext=(4, 4))
         ax.set_xlabel("Shields number tau*")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+    fig.suptitle("the paper (Figs. 8-9): the two small classes hop longer and higher than the large ones",
+                 fontsize=8)
     fig.tight_layout()
     save_figure(fig, run_dir / "saltation.png")
     lines += ["![saltation per class](saltation.png)", "",
@@ -422,7 +438,37 @@ def report(run_dir, series, meta) -> list[str]:
                      f"{100 * r['wear_share']:.1f} % | {r.get('mean_impulse_per_contact', 0.0):.3g} | {r['hops']} | "
                      f"{r['hop_length_m']:.3f} | {r['hop_height_m']:.3f} |")
     lines.append("")
-    return lines + erosion_lines(s.get("erosion"))
+    return lines + erosion_lines(s.get("erosion")) + spot_lines(s)
+
+
+def hop_relations(row) -> dict:
+    """Sklar & Dietrich (2004) hop height H = 1.44 D T^0.5 and length L = 8.0 D T^0.88 /
+    sqrt(1 - (u*/w_f)^2), T = tau*/tau*_c - 1 (nan where T <= 0 or u* >= w_f: no saltation)."""
+    T = row["tau_star"] / TAU_C - 1.0
+    ratio = row.get("u_star", 0.0) / row["w_f"] if row.get("w_f") else 1.0
+    if T <= 0 or ratio >= 1:
+        return {"hop_height_m": np.nan, "hop_length_m": np.nan}
+    D = row["diameter_m"]
+    return {"hop_height_m": 1.44 * D * T ** 0.5, "hop_length_m": 8.0 * D * T ** 0.88 / math.sqrt(1 - ratio ** 2)}
+
+
+def spot_lines(s) -> list[str]:
+    """report.md: the central third's shares per class and the deep spots' spacing."""
+    ct, sp = s.get("central_third") or {}, s.get("spots") or {}
+    if not ct and not sp:
+        return []
+    out = ["## Central concentration and deep spots", ""]
+    if ct:
+        out += [f"Collisions in the central third: {100 * ct['collision_share']:.1f} % (a uniform spread: 33 %). "
+                "Share of each class's wear there: "
+                + ", ".join(f"class {c} {100 * v:.1f} %" for c, v in ct["wear_share_by_class"].items()) + ".", ""]
+    if sp:
+        lo, hi = sp["window"]
+        got = (f"deep spots every {sp['spacing_m']:.2f} m (autocorrelation {sp['correlation']:.2f})"
+               if sp.get("spacing_m") else "no periodic deep spots (no autocorrelation peak above "
+               f"{spots.MIN_CORRELATION:g} within {SPOT_MAX_LAG:g} m)")
+        out += [f"Centreline wear over x = {lo:.2f}-{hi:.2f} m: {got}; the paper's Fig. 4: every 0.6-0.7 m.", ""]
+    return out
 
 
 def erosion_lines(e) -> list[str]:

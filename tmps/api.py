@@ -24,6 +24,7 @@ the README's "Writing a scene" is a 30-line one.
 """
 
 from tmps import data
+from tmps.bed import spots
 from tmps.bed.abrasion import bed_summary
 from tmps.bed.estimates import TAU_C, sklar_dietrich
 from tmps.boundaries import geometry
@@ -37,5 +38,5 @@ from tmps.solids import gravel
 from tmps.solids.gravel import BodySpec
 from tmps.state import Kind, f64x3
 
-__all__ = ["TAU_C", "sklar_dietrich", "BodySpec", "ConfigError", "GravelFeeder", "InflowSpec", "Kind", "Layout", "bed_summary", "data", "f64x3",
+__all__ = ["TAU_C", "sklar_dietrich", "BodySpec", "ConfigError", "GravelFeeder", "InflowSpec", "Kind", "Layout", "bed_summary", "data", "f64x3", "spots",
            "figure", "geometry", "gravel", "param", "save_figure"]
