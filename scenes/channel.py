@@ -289,7 +289,7 @@ def finish(sim, layout) -> None:
         layout.extra["wear_centre"] = float(w[centre].mean()) if centre.any() else 0.0
         layout.extra["wear_walls"] = float(w[walls].mean()) if walls.any() else 0.0
         layout.extra["bed"] = bed_summary(b, sim.derived.d)
-        layout.extra["central_third"] = spots.central_shares(b, W, b["class_names"])
+        layout.extra["central_third"] = spots.central_shares(b, W, spots.CLASS_NAMES)
         x = b["x0"][:, 0]
         lo, hi = x.min() + 0.4 * (x.max() - x.min()), x.max() - 0.05 * (x.max() - x.min())
         xc, prof = spots.centreline(b["x0"], w, W, W / 12, lo, hi, sim.derived.d)

@@ -120,9 +120,15 @@ class Solid:
     """Gravel: rigid clusters of solid particles (the paper's section 2(1)-(2))."""
 
     density_ratio: float = param(2.65, "", 0.1, 20.0, doc="rho_s / rho_l of the solid particles")
-    repulsion: float = param(0.55, "", 0.0, 20.0,
-                             doc="alpha_res of the wall repulsion, eqs. 11-12 (calibrated: tmps calibrate "
-                                 "restitution; the paper's 2.4 is for its own contact reading)")
+    repulsion: float = param(0.5, "", 0.0, 20.0,
+                             doc="alpha_res of the wall repulsion, eqs. 11-12: with solid.rebound = held the "
+                                 "restitution coefficient itself (the paper's e = 0.5); with impulse, 0.55 gives "
+                                 "e = 0.5 for class 1 only (tmps calibrate restitution; the paper's 2.4 is for its "
+                                 "own contact reading)")
+    rebound: str = param("held", choices=("impulse", "held"),
+                         doc="eq. 12's rebound: impulse (the velocity change at the step of contact) or held (the "
+                             "rebound -alpha_res u kept through the next pressure solve, so e = alpha_res at "
+                             "separation for every size; tmps.solids.bodies.repel)")
     contact_distance: float = param(1.0, "d", 0.5, 2.0,
                                     doc="a solid and a wall particle (or two gravels' particles) touch "
                                         "when closer than this")

@@ -94,7 +94,8 @@ def advance(sim, timers: dict | None = None) -> dict:
                               d.re_n, rho * d.d ** 3)                # the drag the body did not take: to the fluid
         rigid.repel(nb, p.dyn, p.info, nl.rows, b.state, b.info, b.members, b.width,
                     b.log, contact, sol.repulsion, sim.t + dt, d.d, dt,
-                    d.impact_coef, ratio * rho)                       # eqs. 11-12: wall repulsion; collisions
+                    d.impact_coef, ratio * rho,
+                    int(sol.rebound == "held"))                      # eqs. 11-12: wall repulsion; collisions
         rigid.integrate(nb, b.state, b.info, dt)                     # centre, orientation (midpoint)
         rigid.place(p.n, nb, p.dyn, p.info, nl.rows, b.state, b.info, b.members,
                     b.width, d.d)                                    # particles follow; wall guard

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from tmps.bed.abrasion import CLASS_NAMES  # noqa: F401 (the order of the bed's per-class columns, for scenes)
+
 #: an autocorrelation peak below this is read as no periodicity
 MIN_CORRELATION = 0.1
 
@@ -56,7 +58,7 @@ def spot_spacing(profile: np.ndarray, dx: float, max_lag: float) -> dict:
     return {"spacing_m": (k + 1) * dx, "correlation": float(r[k])}
 
 
-def central_shares(bed: dict, width: float, class_names) -> dict:
+def central_shares(bed: dict, width: float, class_names=CLASS_NAMES) -> dict:
     """Per class, the share of its wear in the central third (|y - W/2| < W/6); and the share of all
     collisions there (the bed books collisions per slot for all classes together)."""
     y = np.asarray(bed["x0"])[:, 1]

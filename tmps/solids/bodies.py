@@ -86,9 +86,9 @@ NOT_YET = -1e30  # u_out before the gravel has separated from the wall
 NO_HIT = (1 << 63) - 1  # work.hit_key when no wall particle is touched
 INFO = ("id", "cls", "alive", "count", "mass", "inv_inertia")
 LOG = ("impacts", "touching", "t_first", "u_in", "u_out", "zeta", "impulse", "impulse_sum", "hit", "started",
-       "open", "closed", "event_impulse", "event_un", "event_hit")
+       "open", "closed", "event_impulse", "event_un", "event_hit", "event_zeta")
 #: the collision books a checkpoint may lack (written before them): no collision open
-LOG_EVENT = ("started", "open", "closed", "event_impulse", "event_un", "event_hit")
+LOG_EVENT = ("started", "open", "closed", "event_impulse", "event_un", "event_hit", "event_zeta")
 
 
 def body_types():
@@ -105,10 +105,11 @@ def body_types():
     # the collision (the paper's, eq. 13): open while its rebound goes on (from the step the repulsion
     # first acts on an approaching gravel out of contact, while it keeps acting); closed: it ended this
     # step (wear it); event_impulse: M |u' - u| summed over it; event_un: the normal velocity it began
-    # with (< 0); event_hit: the stable id of the wall particle it began on
+    # with (< 0); event_hit: the stable id of the wall particle it began on; event_zeta: its normal
     log = ti.types.struct(impacts=ti.i32, touching=ti.i32, t_first=float, u_in=float, u_out=float,
                           zeta=vec3, impulse=float, impulse_sum=float, hit=ti.i32, started=ti.i32,
-                          open=ti.i32, closed=ti.i32, event_impulse=float, event_un=float, event_hit=ti.i32)
+                          open=ti.i32, closed=ti.i32, event_impulse=float, event_un=float, event_hit=ti.i32,
+                          event_zeta=vec3)
     # pairs: the body's approaching gravel-gravel pairs this step (the collision shares its impulse)
     # withheld: the momentum of the fluid force a corrected drag did not give the body (rigidify), handed
     # back to the fluid next to it (return_drag); wsum: the kernel weights it is shared out by
@@ -204,8 +205,10 @@ class Bodies:
             got = {name: arrays[f"{prefix}_{name}"] for name in names if f"{prefix}_{name}" in arrays}
             if prefix == "log":  # a checkpoint without the collision books: none open
                 for name in LOG_EVENT:
-                    got.setdefault(name, np.full(used, -1 if name == "event_hit" else 0,
-                                                 np.float64 if name in ("event_impulse", "event_un") else np.int32))
+                    shape = (used, 3) if name == "event_zeta" else used
+                    got.setdefault(name, np.full(shape, -1 if name == "event_hit" else 0,
+                                                 np.int32 if name in ("started", "open", "closed", "event_hit")
+                                                 else np.float64))
             missing = [name for name in names if name not in got]
             if missing:
                 raise ValueError(f"the bodies' arrays lack {prefix}_{missing[0]}")
@@ -452,7 +455,7 @@ def return_drag(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.templat
 @ti.kernel
 def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), state: ti.template(), binfo: ti.template(),
           table: ti.template(), width: ti.i32, log: ti.template(), dist: float, alpha: float, t: float,
-          d: float, dt: float, impact_coef: float, rho_s: float):
+          d: float, dt: float, impact_coef: float, rho_s: float, held: ti.i32):
     """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it.
 
     A collision (eq. 13's) opens on the step the repulsion first acts on a gravel that was out of
@@ -464,7 +467,14 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
     ``impact_coef`` sqrt(D) (``Derived.impact_coef``: a share of its settling velocity, D its nominal
     diameter from its mass and ``rho_s``). A slower return (a grain rattled on the bed by the
     pressure noise) is repelled the same way but books no collision: ``log.impacts`` counts every
-    contact, ``log.started`` only the collisions."""
+    contact, ``log.started`` only the collisions.
+
+    With ``held`` (``solid.rebound = held``), on the step a collision closes its normal velocity
+    is raised to the rebound -alpha u_in along the collision's normal where the step's pressure
+    solve has taken it below that: the wall's contact lasts into the first solve after the
+    impulse, in which the water around the gravel (its added mass) is turned round with it, so
+    the gravel leaves the wall at e = alpha whatever its size. The raise is not booked in
+    eq. 13's impulse, which stays M |u' - u|."""
     for b in range(nbodies):
         log[b].impulse = 0.0
         log[b].hit = -1
@@ -508,6 +518,7 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
                             log[b].event_impulse = 0.0
                             log[b].event_un = u
                             log[b].event_hit = info[log[b].hit].id
+                            log[b].event_zeta = zeta
                         if log[b].impacts == 1:
                             log[b].t_first = t
                             log[b].u_in = u
@@ -519,6 +530,14 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
                 log[b].u_out = state[b].v.dot(log[b].zeta)  # separation: the first step out of contact
             log[b].touching = touching
         if log[b].open == 1 and acted == 0:  # the rebound is over (or the gravel gone): the collision ends
+            if held == 1 and binfo[b].alive == 1:
+                zeta = log[b].event_zeta
+                target = -alpha * log[b].event_un
+                u = state[b].v.dot(zeta)
+                if u < target:
+                    state[b].v += (target - u) * zeta
+                if log[b].impacts == 1 and log[b].u_out != NOT_YET and log[b].touching == 0:
+                    log[b].u_out = state[b].v.dot(log[b].zeta)  # the first impact's separation, held
             log[b].open = 0
             log[b].closed = binfo[b].alive
 
