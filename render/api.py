@@ -112,6 +112,8 @@ def render_run(run_dir, views=views_mod.SCENE_VIEWS, every: int = 1, size=(1280,
                 if vname == "bed":  # a map: each surface particle at its plan position, all at one height
                     x = np.column_stack([data["bed_x0"][keep][:, :2], np.zeros(len(x))])
                     kind = np.full(len(x), views_mod.BED)
+                else:
+                    x = view.gravel_in_front(x, kind)
                 img = renderer.draw(view, x, kind, rgb)
                 img = stamp_frame(img, fr.t, vname, run.meta.get("scene", ""), wear_top)
                 path = run.root / "frames" / vname / f"{fr.index:06d}.png"

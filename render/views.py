@@ -68,6 +68,18 @@ class View:
             keep &= np.abs(x[:, 1] - yc) < self.d  # a slab two particles thick
         return keep
 
+    def gravel_in_front(self, x: np.ndarray, kind: np.ndarray) -> np.ndarray:
+        """Positions to draw: in the ``top`` and ``side`` views the gravel's particles are moved
+        toward the camera by the box's depth (the projection is orthographic, so they stay where
+        they are on the image), so the gravel shows through the water as in the paper's Fig. 3;
+        the ``section`` view keeps true depth."""
+        if self.name not in ("top", "side"):
+            return x
+        x = np.array(x, float, copy=True)
+        solid = kind == Kind.SOLID
+        x[solid] -= (abs(float((self.hi - self.lo) @ self.forward)) + 2 * self.d) * self.forward
+        return x
+
     def extent(self, margin: float = 0.04):
         """(u0, u1, v0, v1) of the scene box in view coordinates, with a margin."""
         corners = np.array([[a, b, c] for a in (self.lo[0], self.hi[0]) for b in (self.lo[1], self.hi[1])

@@ -95,6 +95,38 @@ def test_gravel_is_brown_and_water_is_blue(gravel_frame, backend):
     assert b > r + 60 and b > g, f"water pixel {r, g, b} is not blue"
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_gravel_under_the_water_shows_from_above_and_the_side(backend):
+    # a gravel cluster on the floor of water 12 layers deep (the paper's Fig. 3: the gravel seen
+    # through the water), on the water's lattice, so water particles stand right over its centre: in the
+    # top and side views it is drawn in front of the water
+    # (View.gravel_in_front), so its pixel is brown; in the section view, true depth
+    d = 0.01
+    ax = (np.arange(30) + 0.5) * d
+    water = np.stack(np.meshgrid(ax, ax[:10], ax[:12], indexing="ij"), -1).reshape(-1, 3)
+    gravel = np.stack(np.meshgrid(*[np.arange(3) * d] * 3, indexing="ij"), -1).reshape(-1, 3) + [0.085, 0.045, 0.005]
+    water = water[np.linalg.norm(water[:, None] - gravel[None], axis=-1).min(axis=1) > 0.6 * d]
+    x = np.concatenate([water, gravel])
+    kind = np.concatenate([np.full(len(water), Kind.FLUID), np.full(len(gravel), Kind.SOLID)]).astype(np.int32)
+    lo, hi = x.min(0) - d, x.max(0) + d
+    centre = gravel.mean(axis=0)
+    from render.views import fit_size
+
+    renderer = api.make_renderer(backend, *SIZE)
+    try:
+        for name in ("top", "side"):
+            view = make(name, lo, hi, d)
+            img = renderer.draw(view, view.gravel_in_front(x, kind), kind)
+            u0, u1, v0, v1 = fit_size(view, *SIZE)
+            col = int((centre @ view.right - u0) / (u1 - u0) * SIZE[0])
+            row = int((v1 - centre @ view.up) / (v1 - v0) * SIZE[1])
+            r, g, b = img[row, col].astype(int)
+            assert r > g > b and r - b > 50, f"{name}: gravel pixel {r, g, b} is not brown"
+    finally:
+        renderer.close()
+    assert np.array_equal(make("section", lo, hi, d).gravel_in_front(x, kind), x)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_same_input_renders_the_same_image(small_run, backend):

@@ -38,8 +38,13 @@ from tmps.solids import gravel
 CLASS_PRESETS = {1: "ci", 8: "class8", 32: "class32", 81: "class81"}
 
 
+#: the rebound is read again this long after separation (s)
+LATER = 0.005
+
+
 def drop(cls: int, alpha: float, quick: bool = False) -> dict:
-    """One drop: the first impact's u_in, u_out, e, the sinking speed before it, wall time."""
+    """One drop: the first impact's u_in, u_out, e (and e LATER after separation), the sinking speed
+    before it, wall time."""
     sc = scene.load("gravel_drop")
     over = [{"solid": {"repulsion": alpha}}]
     if quick:
@@ -58,11 +63,17 @@ def drop(cls: int, alpha: float, quick: bool = False) -> dict:
             rec = sc.module.first_impact(sim)
             if rec["impacted"]:  # ... and the whole record only until it has separated
                 break
+        # the rebound LATER after separation: what the water around the gravel has taken of it by then
+        t_sep, zeta = sim.t, np.array([float(c) for c in sim.bodies.log.zeta[0]])
+        while rec["impacted"] and sim.t < t_sep + LATER - 1e-9 and sim.bodies.log.impacts[0] == 1:
+            sim.advance()
+        later = float(np.dot([float(c) for c in sim.bodies.state.v[0]], zeta)) if rec["impacted"] else 0.0
         steps = sim.step
     diam = layout.extra["diameter"]
     ws = gravel.terminal_velocity(diam, cfg.solid.density_ratio, cfg.fluid.viscosity,
                                   float(np.linalg.norm(cfg.physics.gravity)))
     return {"cls": cls, "alpha": alpha, "diameter": diam, "spacing": cfg.numerics.spacing, **rec,
+            "e_later": -later / rec["u_in"] if rec["u_in"] < 0 else -1.0,
             "sinking": sink, "terminal": ws, "steps": steps, "wall": time.perf_counter() - t0}
 
 
@@ -79,8 +90,8 @@ def restitution(args) -> int:
     backend.init(args.arch, "f64")
     alphas = [float(a) for a in args.alphas.split(",")]
     classes = [int(c) for c in args.classes.split(",")]
-    lines = ["| class | D (cm) | d (cm) | alpha_res | u_in (m/s) | u_out (m/s) | e | sinking before impact (m/s) "
-             "| Ferguson & Church w_s (m/s) | gap | wall (s) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| class | D (cm) | d (cm) | alpha_res | u_in (m/s) | u_out (m/s) | e | e 5 ms later | sinking before "
+             "impact (m/s) | Ferguson & Church w_s (m/s) | gap | wall (s) |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     best = {}
     for cls in classes:
         rows = []
@@ -90,13 +101,15 @@ def restitution(args) -> int:
             print(f"class {cls} alpha_res {a:g}: e = {r['restitution']:.3f} (u_in {r['u_in']:.3f}, "
                   f"u_out {r['u_out']:.3f} m/s), {r['wall']:.1f} s", flush=True)
             lines.append(f"| {cls} | {100 * r['diameter']:.2f} | {100 * r['spacing']:.1f} | {a:g} | {r['u_in']:.3f} "
-                         f"| {r['u_out']:.3f} | {r['restitution']:.3f} | {r['sinking']:.3f} | {r['terminal']:.3f} "
+                         f"| {r['u_out']:.3f} | {r['restitution']:.3f} | {r['e_later']:.3f} | {r['sinking']:.3f} | {r['terminal']:.3f} "
                          f"| {100 * (r['sinking'] / r['terminal'] - 1):+.0f} % | {r['wall']:.1f} |")
         best[cls] = alpha_for(rows, args.target)
     lines += ["", f"alpha_res for e = {args.target}: "
               + ", ".join(f"class {c}: {best[c]:.3g}" for c in classes)
               + " (the paper: 2.4, for its own reading of eqs. 11-12). e is the first impact's "
-              "normal centroid velocity at separation over that at contact; the sinking speed is the largest "
+              "normal centroid velocity at separation over that at contact (with solid.rebound = held it is "
+              "alpha_res by construction), e 5 ms later the same 5 ms after separation (what the water around "
+              "the gravel has taken of the rebound by then); the sinking speed is the largest "
               "before the impact (the drop is short: it need not have reached w_s)."]
     results, summary = ("runs/bench/records", None) if args.quick else (args.results, args.summary)
     write_record("calibrate_restitution", "Restitution calibration of the wall repulsion (gravel drop in still water)",
@@ -109,6 +122,13 @@ def cheng_velocity(diameter: float, s: float, nu: float, g: float = 9.81) -> flo
     nu = max(nu, 1e-6)  # an inviscid run is read at water's viscosity (the drag laws need one)
     dstar = diameter * ((s - 1.0) * g / nu ** 2) ** (1.0 / 3.0)
     return nu / diameter * (np.sqrt(25.0 + 1.2 * dstar ** 2) - 5.0) ** 1.5
+
+
+def wall_factor(diameter: float, width: float, w: float, nu: float) -> float:
+    """Di Felice (1996, Int. J. Multiphase Flow 22(3)): a column of width W slows a grain settling
+    at w by ((1 - lam) / (1 - 0.33 lam))^a, lam = D / W, a = (3.3 + 0.085 Re) / (1 + 0.1 Re)."""
+    lam, re = diameter / width, w * diameter / max(nu, 1e-6)
+    return ((1.0 - lam) / (1.0 - 0.33 * lam)) ** ((3.3 + 0.085 * re) / (1.0 + 0.1 * re))
 
 
 #: the share of the fall (by distance) the terminal velocity is read over, and the share before it
@@ -160,7 +180,9 @@ def settle(cls: int, spacing: float, over: list[dict] | None = None) -> dict:
     before = (fallen >= 1.0 - 2 * WINDOW) & ~late
     w_late = -np.polyfit(t[late], z[late], 1)[0] if late.sum() > 2 else float("nan")
     w_before = -np.polyfit(t[before], z[before], 1)[0] if before.sum() > 2 else float("nan")
-    return {"cls": cls, "spacing": spacing, "diameter": diam, "particles": n, "steps": steps,
+    side = layout.extra["side"]
+    return {"cls": cls, "spacing": spacing, "diameter": diam, "particles": n, "steps": steps, "side": side,
+            "wall_factor": wall_factor(diam, side, ws, nu),
             "fall": float(z0 - z[-1]), "terminal": float(w_late), "before": float(w_before),
             "steady": bool(abs(w_before / w_late - 1.0) <= STEADY), "ferguson_church": ws,
             "cheng": float(cheng_velocity(diam, s, nu, g)), "wall": time.perf_counter() - t0}
@@ -173,8 +195,8 @@ def settling(args) -> int:
     spacings = [float(v) for v in args.spacings.split(",")]
     over = [{"solid": {"drag": args.drag}}] if args.drag else []
     lines = ["| class | d (cm) | D (cm) | D/d | particles | fall (m) | terminal (m/s) | the window before (m/s) "
-             "| Ferguson & Church (m/s) | gap | Cheng (m/s) | gap | wall (s) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| Ferguson & Church (m/s) | gap | Cheng (m/s) | gap | F&C in the column (m/s) | gap | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for d in spacings:
         for cls in classes:
             r = settle(cls, d, over)
@@ -184,10 +206,13 @@ def settling(args) -> int:
             lines.append(f"| {cls} | {100 * d:g} | {100 * r['diameter']:.2f} | {r['diameter'] / d:.2f} | {r['particles']} "
                          f"| {r['fall']:.2f} | {r['terminal']:.3f}{steady} | {r['before']:.3f} | {r['ferguson_church']:.3f} "
                          f"| {100 * (r['terminal'] / r['ferguson_church'] - 1):+.0f} % | {r['cheng']:.3f} "
-                         f"| {100 * (r['terminal'] / r['cheng'] - 1):+.0f} % | {r['wall']:.0f} |")
+                         f"| {100 * (r['terminal'] / r['cheng'] - 1):+.0f} % | {r['ferguson_church'] * r['wall_factor']:.3f} "
+                         f"| {100 * (r['terminal'] / (r['ferguson_church'] * r['wall_factor']) - 1):+.0f} % "
+                         f"| {r['wall']:.0f} |")
     lines += ["", f"Still water, a column 5 D wide; terminal: the mean sinking speed over the last {WINDOW:.0%} of the "
               f"fall (not steady: it differs by more than {STEADY:.0%} from the {WINDOW:.0%} before). Drag laws for "
-              "natural grains: Ferguson & Church (2004, C1 = 18, C2 = 1), Cheng (1997)."]
+              "natural grains: Ferguson & Church (2004, C1 = 18, C2 = 1), Cheng (1997); in the column: Ferguson & "
+              "Church times Di Felice's (1996) wall factor for D / W = 0.2."]
     results, summary = ("runs/bench/records", None) if args.quick else (args.results, args.summary)
     write_record("calibrate_settling", "Settling velocity of gravel in still water against drag laws",
                  lines, args.arch, results, summary)
