@@ -57,6 +57,8 @@ class Params:
     stack_gap: float = param(0.03, "m", 0.0, 10.0, doc="clearance between stacked gravels at release")
     offset_x: float = param(0.0, "d", -10.0, 10.0, doc="horizontal offset of each stacked gravel from the one below")
     erodible: bool = param(True, doc="the tank floor wears under impacts (eqs. 13-14, section abrasion)")
+    spill: bool = param(False, doc="water thrown above the side walls is drained (an outflow box over the tank), "
+                                   "so a splash of a tall column does not leave the domain")
 
 
 DEFAULTS = {"output": {"interval": 0.05, "series_interval": 0.002},
@@ -124,9 +126,13 @@ def build(cfg) -> Layout:
         x, kind, normal = geometry.carve(x, kind, normal, spec.positions(), 0.5 * d)
     m = 4 * d
     top = max(wall_h, z_low + 0.1) + m
+    sinks = []
+    if s.spill:  # the outflow above the walls, with room for its wait (numerics.outflow_wait, at most 10 d)
+        top = max(top, wall_h + 12 * d)
+        sinks = [((-m, -m, wall_h + d), (side + m, side + m, top + 1.0))]
     floor = (kind == Kind.WALL) & (normal[:, 2] == 1.0)  # the floor's top layer; corners lean sideways
     return Layout(x=x, kind=kind, normal=normal, bodies=bodies, lo=(-m, -m, -m), hi=(side + m, side + m, top),
-                  erodible=floor if s.erodible else None,
+                  erodible=floor if s.erodible else None, sinks=sinks,
                   extra={"side": side, "diameter": diam, "top": top_of_stack})
 
 

@@ -134,12 +134,6 @@ class Solid:
                                         "when closer than this")
     gravel_restitution: float = param(0.5, "", 0.0, 1.0,
                                       doc="restitution of gravel-gravel contacts (the paper's wall e)")
-    drag: str = param("resolved", choices=("resolved", "corrected"),
-                      doc="fluid force on a gravel: resolved (the pressure and collisions on its particles) or "
-                          "corrected (its part beyond buoyancy scaled by 1 / (1 + a (D/d)^-p), the excess drag of "
-                          "a gravel a few particles across; tmps calibrate settling)")
-    drag_excess: float = param(6.8, "", 0.0, 100.0, doc="a of the resolved drag's excess C_res / C_law = 1 + a (D/d)^-p")
-    drag_excess_power: float = param(1.65, "", 0.1, 5.0, doc="p of the resolved drag's excess 1 + a (D/d)^-p")
     impact_threshold: float = param(0.2, "w_s", 0.0, 2.0,
                                     doc="a gravel's return to the wall is a collision (it wears the bed and "
                                         "ends a hop) only at a normal speed of at least this share of its "

@@ -84,14 +84,8 @@ def advance(sim, timers: dict | None = None) -> dict:
         rigid.collide(p.n, nb, p.dyn, p.info, nl.rows, b.info, b.work, contact,
                       sol.gravel_restitution, sim.particle_mass_solid, p.dv)  # gravel-gravel impulses
         b.index(p)                                                   # each body's particles, id order
-        corrected = sol.drag == "corrected"
-        rigid.rigidify(nb, p.dyn, p.info, b.state, b.info, b.members, b.width, b.work,
-                       sim.particle_mass_solid, p.dv, p.surface, int(corrected),
-                       g, dt, ratio, ratio * rho, d.d, sol.drag_excess,
-                       sol.drag_excess_power)                        # clusters -> rigid, same momentum
-        if corrected:
-            rigid.return_drag(p.n, nb, p.dyn, p.info, nl.rows, b.info, b.members, b.width, b.work,
-                              d.re_n, rho * d.d ** 3)                # the drag the body did not take: to the fluid
+        rigid.rigidify(nb, p.dyn, p.info, b.state, b.info, b.members, b.width,
+                       sim.particle_mass_solid)                      # clusters -> rigid, same momentum
         rigid.repel(nb, p.dyn, p.info, nl.rows, b.state, b.info, b.members, b.width,
                     b.log, contact, sol.repulsion, sim.t + dt, d.d, dt,
                     d.impact_coef, ratio * rho,

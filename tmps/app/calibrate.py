@@ -159,7 +159,8 @@ def settle(cls: int, spacing: float, over: list[dict] | None = None) -> dict:
     depth = release + 2.0 * diam + 4.0 * spacing
     cfg = sc.config("ci", [{"numerics": {"spacing": spacing},
                             "scene": {"cls": cls, "depth": depth, "release_height": release, "width_diameters": 5.0,
-                                      "min_width": 10 * spacing, "freeboard": 0.5, "erodible": False},
+                                      "min_width": 10 * spacing, "freeboard": 0.1, "erodible": False,
+                                      "spill": True},
                             "run": {"t_end": 20.0 * release / ws + 1.0}}] + (over or []))
     layout = sc.build(cfg)
     t0 = time.perf_counter()
@@ -193,7 +194,7 @@ def settling(args) -> int:
     backend.init(args.arch, "f64")
     classes = [int(c) for c in args.classes.split(",")]
     spacings = [float(v) for v in args.spacings.split(",")]
-    over = [{"solid": {"drag": args.drag}}] if args.drag else []
+    over = []
     lines = ["| class | d (cm) | D (cm) | D/d | particles | fall (m) | terminal (m/s) | the window before (m/s) "
              "| Ferguson & Church (m/s) | gap | Cheng (m/s) | gap | F&C in the column (m/s) | gap | wall (s) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -73,8 +73,8 @@ import taichi as ti
 from tmps.parallel import hostio
 from tmps.errors import TmpsError
 from tmps.solids.gravel import CLASSES as GRAVEL_CLASSES
-from tmps.mps.operators import nearest_face, weight_sq
-from tmps.state import Kind, f64x3
+from tmps.mps.operators import nearest_face
+from tmps.state import Kind
 
 FLUID = int(Kind.FLUID)
 WALL = int(Kind.WALL)
@@ -111,9 +111,7 @@ def body_types():
                           open=ti.i32, closed=ti.i32, event_impulse=float, event_un=float, event_hit=ti.i32,
                           event_zeta=vec3)
     # pairs: the body's approaching gravel-gravel pairs this step (the collision shares its impulse)
-    # withheld: the momentum of the fluid force a corrected drag did not give the body (rigidify), handed
-    # back to the fluid next to it (return_drag); wsum: the kernel weights it is shared out by
-    work = ti.types.struct(pairs=ti.i32, withheld=vec3, wsum=float)
+    work = ti.types.struct(pairs=ti.i32)
     return state, info, log, work
 
 
@@ -377,26 +375,12 @@ def index_members(n: ti.i32, info: ti.template(), first: ti.template(), table: t
 
 @ti.kernel
 def rigidify(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
-             binfo: ti.template(), table: ti.template(), width: ti.i32, work: ti.template(), m_p: float, dv: ti.template(),
-             surface: ti.template(), corrected: ti.i32, g: f64x3, dt: float, ratio: float,
-             rho_s: float, d: float, excess: float, power: float):
-    """Reset each cluster to the rigid motion with the same linear and angular momentum.
-
-    With ``corrected``, the fluid's part of the change (all of it but gravity and the gravel-gravel
-    impulses ``dv``) less the buoyancy of the submerged share f of the body's particles (those not
-    on the free surface), -f g dt / s, is scaled by kappa = 1 / (1 + a (D/d)^-p): the resolved
-    drag of a gravel D/d particles across exceeds the drag law's by 1 + a (D/d)^-p (measured in
-    still water by ``tmps calibrate settling``). The linear momentum the body does not take,
-    (1 - kappa) M times that part, is handed back to the fluid next to it (:func:`return_drag`)."""
-    gf = ti.cast(g, float)
+             binfo: ti.template(), table: ti.template(), width: ti.i32, m_p: float):
+    """Reset each cluster to the rigid motion with the same linear and angular momentum."""
     for b in range(nbodies):
-        work[b].withheld = ti.Vector([0.0, 0.0, 0.0])
         if binfo[b].alive == 1:
             dp = ti.Vector([0.0, 0.0, 0.0])
             dl = ti.Vector([0.0, 0.0, 0.0])
-            dpc = ti.Vector([0.0, 0.0, 0.0])
-            dlc = ti.Vector([0.0, 0.0, 0.0])
-            wet = 0
             R = quat_mat(state[b].q)
             for m in range(binfo[b].count):  # the body's particles in id order
                 i = table[b * width + m]
@@ -404,52 +388,9 @@ def rigidify(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti
                 dvi = dyn[i].v - (state[b].v + state[b].w.cross(r))
                 dp += dvi
                 dl += r.cross(dvi)
-                dpc += dv[i]
-                dlc += r.cross(dv[i])
-                wet += 1 - surface[i]
-            n = binfo[b].count
-            if corrected == 1:
-                diameter = ti.pow(6.0 * binfo[b].mass / (ti.math.pi * rho_s), 1.0 / 3.0)
-                kappa = 1.0 / (1.0 + excess * ti.pow(diameter / d, -power))
-                buoyancy = -(wet / n) * gf * dt / ratio
-                fluid = (dp - dpc) / n - gf * dt - buoyancy
-                state[b].v += dpc / n + gf * dt + buoyancy + kappa * fluid
-                work[b].withheld = (1.0 - kappa) * binfo[b].mass * fluid
-                state[b].L += m_p * (dlc + kappa * (dl - dlc))
-            else:
-                state[b].v += dp / n
-                state[b].L += m_p * dl
+            state[b].v += dp / binfo[b].count
+            state[b].L += m_p * dl
             state[b].w = omega(state[b].q, binfo[b].inv_inertia, state[b].L)
-
-
-@ti.kernel
-def return_drag(n: ti.i32, nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(),
-                binfo: ti.template(), table: ti.template(), width: ti.i32, work: ti.template(), re: float,
-                m_f: float):
-    """Hand each body's withheld momentum (:func:`rigidify`, corrected drag) to the fluid particles
-    within ``re`` of its particles, in proportion to the MPS weight w(r) of each pair. Each body's
-    weights are summed over its members in id order, and each fluid particle gathers over its own
-    neighbour row, so the sums do not depend on the number of threads."""
-    for b in range(nbodies):
-        wsum = 0.0
-        if binfo[b].alive == 1 and work[b].withheld.norm_sqr() > 0.0:
-            for m in range(binfo[b].count):
-                i = table[b * width + m]
-                for k in range(rows.start[i], rows.near_end[i]):
-                    j = rows.j[k]
-                    if info[j].kind == FLUID:
-                        wsum += weight_sq((dyn[j].x - dyn[i].x).norm_sqr(), re)
-        work[b].wsum = wsum
-    for j in range(n):
-        if info[j].kind == FLUID:
-            dp = ti.Vector([0.0, 0.0, 0.0])
-            for k in range(rows.start[j], rows.near_end[j]):
-                i = rows.j[k]
-                if info[i].kind == SOLID:
-                    b = info[i].body
-                    if work[b].wsum > 0.0:
-                        dp += work[b].withheld * (weight_sq((dyn[j].x - dyn[i].x).norm_sqr(), re) / work[b].wsum)
-            dyn[j].v += dp / m_f
 
 
 @ti.kernel
