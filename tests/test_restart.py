@@ -169,3 +169,92 @@ def test_a_second_run_into_a_folder_holding_one_is_refused_and_the_first_kept(tm
     (out / "checkpoints" / "ckpt_999999.npz").write_bytes(b"old")
     r = subprocess.run(_cli("run", "hydrostatic", "--out", str(out), "--overwrite", *common), capture_output=True)
     assert r.returncode == 0 and not (out / "checkpoints" / "ckpt_999999.npz").exists()
+
+
+@pytest.mark.slow
+def test_a_truncated_newest_checkpoint_falls_back_to_the_one_before_with_the_same_result(tmp_path, capsys):
+    # a checkpoint every 5 ms; the newest (the run's last, at step n) cut to half its bytes:
+    # --resume names it, continues from the one before, and (the restart is bit for bit on the
+    # CPU) ends on the uninterrupted run's state exactly
+    sc = scene.load("dam_break")
+    n, m = 40, 20
+    quiet = {"output": {"vtu": False}, "checkpoint": {"interval": 0.005, "keep": 3}}
+    straight = sc.config("ci", [quiet, {"run": {"max_steps": n + m}}])
+    runner.run(sc, straight, tmp_path / "a", progress=False)
+    runner.run(sc, sc.config("ci", [quiet, {"run": {"max_steps": n}}]), tmp_path / "b", progress=False)
+    files = sorted(ckpt.folder(tmp_path / "b").glob("ckpt_*.npz"))
+    assert len(files) >= 2
+    newest = files[-1]
+    newest.write_bytes(newest.read_bytes()[: newest.stat().st_size // 2])
+    info = runner.run(sc, straight, tmp_path / "b", progress=False, resume=True)
+    assert info["resumed_from"] == str(files[-2])
+    assert f"checkpoint {newest.name} is unusable" in capsys.readouterr().err
+    ma, ida, xa = _final_state(tmp_path / "a")
+    mb, idb, xb = _final_state(tmp_path / "b")
+    assert ma["step"] == mb["step"] == n + m
+    np.testing.assert_array_equal(ida, idb)
+    np.testing.assert_array_equal(xa, xb)
+
+
+def test_checkpoints_that_do_not_load_or_match_their_digest_are_refused(tmp_path):
+    # an altered array (same size, same zip structure) fails the SHA-256; with every checkpoint bad
+    # the resume stops with one line naming each and why, exit 2, no traceback
+    out = tmp_path / "run"
+    r = subprocess.run(_cli("run", "hydrostatic", "--out", str(out), "--no-progress", "--set", "run.max_steps=3",
+                            "--set", "output.vtu=false", "--set", "checkpoint.keep=3"), capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-800:]
+    files = sorted(ckpt.folder(out).glob("ckpt_*.npz"))
+    assert len(files) == 2  # t = 0 and the last step
+    with np.load(files[0]) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["x"] = arrays["x"] + 1e-9
+    with open(files[0], "wb") as fh:
+        np.savez(fh, **arrays)
+    with pytest.raises(Exception, match="SHA-256"):
+        ckpt.load(files[0])
+    files[1].write_bytes(b"not a zip")
+    r = subprocess.run(_cli("run", "--resume", str(out), "--no-progress"), capture_output=True, text=True)
+    assert r.returncode == 2
+    err = r.stderr.strip().splitlines()
+    assert "Traceback" not in r.stderr and err[-1].startswith("tmps: error:") and "no valid checkpoint" in err[-1]
+    assert files[0].name in err[-1] and files[1].name in err[-1]
+
+
+@pytest.mark.slow
+def test_a_checkpoint_of_another_configuration_is_refused_naming_the_difference(tmp_path):
+    sc = scene.load("hydrostatic")
+    base = {"output": {"vtu": False}, "run": {"max_steps": 3}}
+    runner.run(sc, sc.config("ci", [base]), tmp_path, progress=False)
+    other = sc.config("ci", [base, {"fluid": {"viscosity": 2e-6}, "run": {"max_steps": 5}}])
+    with pytest.raises(Exception, match=r"fluid\.viscosity = 1e-06.*2e-06"):
+        runner.run(sc, other, tmp_path, progress=False, resume=True)
+    with pytest.raises(Exception, match="checkpoint of scene 'hydrostatic', not 'dam_break'"):
+        runner.run(scene.load("dam_break"), scene.load("dam_break").config("ci", [base]), tmp_path,
+                   progress=False, resume=True)
+
+
+def test_a_live_lock_refuses_a_second_writer_and_a_stale_one_is_taken_over(tmp_path):
+    # run.lock names a live process (a sleeping child): --resume and --overwrite fail at once with
+    # its pid, the folder untouched; once that process is gone the lock is stale and taken over
+    import socket
+
+    out = tmp_path / "run"
+    common = ["--no-progress", "--set", "run.max_steps=2", "--set", "output.vtu=false"]
+    assert subprocess.run(_cli("run", "hydrostatic", "--out", str(out), *common), capture_output=True).returncode == 0
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / "run.lock").write_text(json.dumps({"pid": sleeper.pid, "host": socket.gethostname(),
+                                                  "started": "earlier"}))
+        before = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+        for args in (("run", "--resume", str(out)), ("run", "hydrostatic", "--out", str(out), "--overwrite")):
+            r = subprocess.run(_cli(*args, *common), capture_output=True, text=True)
+            assert r.returncode == 2 and f"tmps pid {sleeper.pid}" in r.stderr and "Traceback" not in r.stderr
+        assert {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()} == before
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    r = subprocess.run(_cli("run", "--resume", str(out), "--no-progress", "--t-end", "1.0", "--set",
+                            "run.max_steps=4"), capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-800:]
+    assert f"taking over the lock of pid {sleeper.pid}" in r.stderr
+    assert not (out / "run.lock").exists()  # released at the end

@@ -80,6 +80,9 @@ def cmd_run(args) -> int:
         sc = scene_mod.load(args.scene)
         cfg = sc.config(args.preset, _overrides(args))
         out = Path(args.out or f"runs/{sc.name}_{args.preset}")
+        from tmps.io import lock
+
+        lock.refuse_if_held(out, "--overwrite" if args.overwrite else "a new run")
         if not args.overwrite:
             _refuse_a_run(out)
         elif (out / "run.json").is_file():  # the old run's files go, so none of them mixes with the new

@@ -35,6 +35,7 @@ from tmps.bed.abrasion import bed_summary
 from tmps.config import derive
 from tmps.errors import StabilityError, TmpsError
 from tmps.io import checkpoint as ckpt
+from tmps.io.lock import RunLock
 from tmps.io.output import OutputDir, read_series
 from tmps.simulation import Simulation
 
@@ -115,7 +116,14 @@ class _Clock:
 
 
 def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dict:
-    """Run ``scene`` with ``cfg`` into ``out_dir`` (or continue it); returns the run.json contents."""
+    """Run ``scene`` with ``cfg`` into ``out_dir`` (or continue it), holding its ``run.lock``;
+    returns the run.json contents."""
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    with RunLock(out_dir):
+        return _run(scene, cfg, out_dir, progress, resume)
+
+
+def _run(scene, cfg, out_dir, progress: bool, resume: bool) -> dict:
     out = OutputDir(out_dir)
     layout = scene.build(cfg)
     info = {
@@ -136,11 +144,9 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
     book = {"frames": [], "next_frame": out_cfg.interval, "next_series": out_cfg.series_interval,
             "next_ckpt": ck_cfg.interval}
     if resume:
-        path = ckpt.latest(out.root)
-        if path is None:
-            raise TmpsError(f"--resume {out.root}: no checkpoint in {ckpt.folder(out.root)}")
         with clock("start"):
-            state = ckpt.load(path)
+            path, state = ckpt.newest_valid(out.root, warn=lambda m: print(f"tmps: warning: {m}", file=sys.stderr))
+            check_resumable(state["meta"], scene.name, cfg, path)
             sim.restore(state)
         book = {k: state["meta"][k] for k in book}
         out.rewind(book["frames"], sim.t + eps)
@@ -154,7 +160,7 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         with clock("output"):
             out.flush_series()
             book["frames"] = list(out.frames)
-            info["last_checkpoint"] = str(ckpt.save(out.root, sim, book, ck_cfg.keep))
+            info["last_checkpoint"] = str(ckpt.save(out.root, sim, book, ck_cfg.keep, scene.name))
         last_ckpt_wall = time.perf_counter()
 
     def measure():
@@ -227,6 +233,47 @@ def run(scene, cfg, out_dir, progress: bool = True, resume: bool = False) -> dic
         out.write_run_json(info)
         sim.destroy()
     return info
+
+
+#: config sections a resumed run may set anew (they do not change the physics)
+RESUME_MAY_CHANGE = ("run", "output", "checkpoint")
+
+
+def _first_difference(a, b, where=""):
+    """The dotted key of the first value that differs between two nested dicts (None: equal)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            got = _first_difference(a.get(k), b.get(k), f"{where}.{k}" if where else k)
+            if got is not None:
+                return got
+        return None
+    return None if a == b else where
+
+
+def check_resumable(meta: dict, scene_name: str, cfg, path) -> None:
+    """Refuse a checkpoint of another scene or of another physical configuration (the sections
+    run, output and checkpoint may change on resume); warn once when another tmps version wrote it."""
+    if meta.get("scene") and meta["scene"] != scene_name:
+        raise TmpsError(f"{path.name} is a checkpoint of scene {meta['scene']!r}, not {scene_name!r}: "
+                        "resume it in its own folder")
+    mine = json.loads(json.dumps(cfg.to_dict(), default=float))
+    theirs = json.loads(json.dumps(meta.get("config", mine), default=float))
+    for c in (mine, theirs):
+        for section in RESUME_MAY_CHANGE:
+            c.pop(section, None)
+    key = _first_difference(theirs, mine)
+    if key is not None:
+        raise TmpsError(f"{path.name} was written with {key} = {_get(theirs, key)!r}, this run has "
+                        f"{_get(mine, key)!r}: resume with the run's own config (tmps run --resume DIR)")
+    if meta.get("tmps_version", __version__) != __version__:
+        print(f"tmps: warning: {path.name} was written by tmps {meta['tmps_version']}, this is {__version__}",
+              file=sys.stderr)
+
+
+def _get(d: dict, dotted: str):
+    for k in dotted.split("."):
+        d = d.get(k) if isinstance(d, dict) else None
+    return d
 
 
 def _render_hints(scene, cfg) -> dict:

@@ -10,15 +10,22 @@ Verlet list is rebuilt from them, so it holds the rows it had) and the resolved 
 stepping on reproduces the uninterrupted run bit for bit on the CPU (every
 sum there adds in a fixed order; the restart test asks the same bits), and
 up to the round-off of atomic sums on CUDA.
+
+Each checkpoint carries the tmps version and the scene it was written by and
+a SHA-256 of its arrays; :func:`newest_valid` falls back from a truncated or
+altered newest one to the one before, naming what it skipped and why.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
 import numpy as np
 
+from tmps import __version__
+from tmps.errors import TmpsError
 from tmps.io.atomic import atomic_path
 
 ARRAYS = ("x", "v", "p", "id", "kind", "normal", "body", "offset")
@@ -28,7 +35,17 @@ def folder(run_dir) -> Path:
     return Path(run_dir) / "checkpoints"
 
 
-def save(run_dir, sim, bookkeeping: dict, keep: int) -> Path:
+def digest(arrays: dict) -> str:
+    """SHA-256 over the arrays by sorted name: name, dtype, shape and bytes of each."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def save(run_dir, sim, bookkeeping: dict, keep: int, scene: str = "") -> Path:
     """Write the state of ``sim`` plus the runner's ``bookkeeping``; prune to the newest ``keep``."""
     d = folder(run_dir)
     d.mkdir(parents=True, exist_ok=True)
@@ -42,7 +59,8 @@ def save(run_dir, sim, bookkeeping: dict, keep: int) -> Path:
             "list_current": sim.neighbors.version == sim.particles.version,
             "list_skip_idle": sim.neighbors.skip_idle,
             "next_id": sim.next_id, "bodies": {"used": sim.bodies.used, "next_id": sim.bodies.next_id},
-            "config": sim.cfg.to_dict(), **sim.run_state(), **bookkeeping}
+            "config": sim.cfg.to_dict(), **sim.run_state(), **bookkeeping,
+            "tmps_version": __version__, "scene": scene, "sha256": digest({**arrays, **bodies})}
     path = d / f"ckpt_{sim.step:09d}.npz"
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
@@ -59,12 +77,35 @@ def latest(run_dir) -> Path | None:
 
 
 def load(path) -> dict:
-    """``{"meta": {...}, "x": ..., ...}`` from a checkpoint file."""
+    """``{"meta": {...}, "x": ..., ...}`` from a checkpoint file; a checkpoint whose arrays do not
+    match its SHA-256 raises :class:`TmpsError` (one written before the digest loads unchecked)."""
     with np.load(path) as z:
+        stored = {k: z[k] for k in z.files if k != "meta"}
+        meta = json.loads(bytes(z["meta"]).decode())
+        if "sha256" in meta and digest(stored) != meta["sha256"]:
+            raise TmpsError("its arrays do not match its SHA-256")
         out = {k: z[k] for k in ARRAYS}
         out["x_built"] = z["x_built"] if "x_built" in z.files else None
         out["bodies"] = {k[len("bodies_"):]: z[k] for k in z.files if k.startswith("bodies_")}
         out["bed"] = {k[len("bed_"):]: z[k] for k in z.files if k.startswith("bed_")}
         out["saltation"] = {k[len("salt_"):]: z[k] for k in z.files if k.startswith("salt_")}
-        out["meta"] = json.loads(bytes(z["meta"]).decode())
+        out["meta"] = meta
     return out
+
+
+def newest_valid(run_dir, warn=None) -> tuple[Path, dict]:
+    """The newest checkpoint that loads and matches its digest, and its contents; each one skipped
+    is reported to ``warn`` with the reason. None valid (or none at all): :class:`TmpsError`."""
+    files = sorted(folder(run_dir).glob("ckpt_*.npz"))
+    if not files:
+        raise TmpsError(f"--resume {run_dir}: no checkpoint in {folder(run_dir)}")
+    bad = []
+    for path in reversed(files):
+        try:
+            return path, load(path)
+        except Exception as exc:  # a truncated zip, a bad member, a digest mismatch, unreadable JSON
+            why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            bad.append(f"{path.name}: {why}")
+            if warn is not None:
+                warn(f"checkpoint {path.name} is unusable ({why}); trying the one before")
+    raise TmpsError(f"--resume {run_dir}: no valid checkpoint ({'; '.join(bad)}); the run must start again")
