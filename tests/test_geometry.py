@@ -91,3 +91,51 @@ def test_open_mesh_is_refused():
     box.update_faces(np.arange(len(box.faces)) > 0)  # one face gone
     with pytest.raises(Exception, match="not watertight"):
         geometry.mesh_wall(box, D)
+
+
+def test_a_tank_side_of_a_fraction_of_spacings_is_refused_naming_the_sizes_that_fit():
+    # 3.22 m at d = 0.04 m is 80.5 spacings: the far wall would be dummies only, so it is refused
+    from tmps.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"side x = 3\.22 m is 80\.5 spacings of 0\.04 m.*\(3\.2 or 3\.24 m\)"):
+        geometry.tank((3.22, 0.4, 1.0), 0.04)
+    geometry.tank((3.2, 0.4, 1.01), 0.04)  # an open top may stand at any height
+
+
+@pytest.mark.parametrize("case", ["nan_position", "zero_normal", "duplicate"])
+def test_layout_checks_name_the_first_offender(case):
+    # each broken layout is refused before any allocation with one message naming the particle
+    from tmps.boundaries.checks import check_layout
+    from tmps.errors import ConfigError
+    from tmps.state import Kind
+
+    d = 0.02
+    x, kind, normal = geometry.assemble(geometry.tank((0.2, 0.2, 0.2), d), geometry.fluid_block((0, 0, 0), (0.2, 0.2, 0.1), d))
+    if case == "nan_position":
+        x[7] = np.nan
+        want = "particle 7 has a non-finite position"
+    elif case == "zero_normal":
+        k = int(np.nonzero(kind == Kind.DUMMY)[0][3])
+        normal[k] = 0.0
+        want = f"dummy particle {k} .* has normal \\[0.0, 0.0, 0.0\\]"
+    elif case == "duplicate":
+        x = np.vstack([x, x[-1:] + [0.001, 0, 0]])
+        kind, normal = np.append(kind, kind[-1]), np.vstack([normal, normal[-1:]])
+        want = "are 0.05 d apart, under 0.5 d"
+    with pytest.raises(ConfigError, match=want):
+        check_layout(x, kind, normal, d)
+    if case == "duplicate":
+        check_layout(x[:-1], kind[:-1], normal[:-1], d)  # the layout without it passes
+
+
+def test_closest_pair_search_agrees_with_brute_force():
+    from tmps.boundaries.checks import closest_pair_below
+
+    rng = np.random.default_rng(5)
+    for trial in range(30):
+        x = rng.random((200, 3))
+        dist = np.linalg.norm(x[:, None] - x[None], axis=-1) + np.eye(len(x)) * 9
+        got = closest_pair_below(x, 0.04)
+        assert (got is not None) == bool((dist < 0.04).any()), trial
+        if got is not None:
+            assert got[2] == pytest.approx(dist[got[0], got[1]]) and got[2] < 0.04

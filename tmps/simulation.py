@@ -23,6 +23,7 @@ from tmps.errors import ConfigError
 from tmps.solids.gravel import BodySpec, quat_matrix
 from tmps.boundaries.inflow import Inflow, InflowSpec
 from tmps.solids.saltation import Saltation
+from tmps.boundaries.checks import check_layout
 from tmps.mps.pressure import PressureSolver
 from tmps.mps.reference import lattice_offsets
 from tmps.mps.neighbors import GRIDS, GridSpec, NeighborList
@@ -102,6 +103,7 @@ class Simulation:
         self.layout = layout
         self.lo = np.asarray(layout.lo, dtype=float)
         self.hi = np.asarray(layout.hi, dtype=float)
+        check_layout(layout.x, layout.kind, layout.normal, d.d)  # gravel overlaps: add_bodies names them
         outside = np.any((layout.x < self.lo) | (layout.x > self.hi), axis=1)
         if outside.any():
             k = int(np.argmax(outside))

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from tmps.boundaries.meshes import load_triangles, nearest_surface, winding_number
+from tmps.errors import ConfigError
 from tmps.state import Kind
 
 
@@ -25,8 +26,16 @@ def lattice(lo, hi, d: float) -> np.ndarray:
 
 
 def tank(size, d: float, wall_layers: int = 1, dummy_layers: int = 2, open_top: bool = True):
-    """Walls of the box [0, size]: (x, kind, normal). Normals point into the tank."""
+    """Walls of the box [0, size]: (x, kind, normal). Normals point into the tank. Each walled side
+    must be a whole number of spacings (the particles sit at (m + 1/2) d; at 80.5 spacings the far
+    wall would be built of dummy layers only): a fraction is refused, naming the two sizes that fit."""
     size = np.asarray(size, float)
+    for a in range(2 if open_top else 3):
+        n = size[a] / d
+        if abs(n - round(n)) > 1e-6:
+            lo_, hi_ = np.floor(n) * d, np.ceil(n) * d
+            raise ConfigError(f"geometry.tank: side {'xyz'[a]} = {size[a]:g} m is {n:.4g} spacings of {d:g} m; "
+                              f"a walled side must be a whole number of spacings ({lo_:.6g} or {hi_:.6g} m)")
     layers = wall_layers + dummy_layers
     lo = -layers * d * np.ones(3)
     hi = size + layers * d

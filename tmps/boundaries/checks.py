@@ -1,0 +1,83 @@
+"""Checks on a scene's layout before anything is allocated or compiled; each names the first offender.
+
+- every position and normal finite;
+- every wall and dummy particle with a unit normal (within 1e-6);
+- no two of the layout's water and wall particles closer than half a spacing: the pressure
+  gradient's 1/r^2 and the collision model assume a lattice-like start (a duplicate or a
+  half-carved obstacle shows up here; a gravel overlapping them is named when the bodies are
+  added). Dummies, which only fill the number density, may crowd where a curved bed's columns
+  fan out;
+- every particle inside the domain box (checked by :class:`tmps.simulation.Simulation`).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from tmps.errors import ConfigError
+from tmps.state import Kind
+
+#: two particles closer than this many spacings are refused
+MIN_GAP = 0.5
+
+
+def check_layout(x: np.ndarray, kind: np.ndarray, normal: np.ndarray | None, d: float) -> None:
+    """Raise :class:`ConfigError` naming the first particle that breaks a rule of the module docstring."""
+    x = np.asarray(x, float).reshape(-1, 3)
+    bad = ~np.isfinite(x).all(axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ConfigError(f"scene: particle {k} has a non-finite position {x[k].tolist()}")
+    if normal is not None:
+        normal = np.asarray(normal, float).reshape(-1, 3)
+        walls = np.isin(kind, (Kind.WALL, Kind.DUMMY))
+        length = np.linalg.norm(normal, axis=1)
+        off = walls & ~(np.abs(length - 1.0) <= 1e-6)
+        if off.any():
+            k = int(np.argmax(off))
+            what = "wall" if kind[k] == Kind.WALL else "dummy"
+            raise ConfigError(f"scene: {what} particle {k} at {x[k].tolist()} has normal {normal[k].tolist()} "
+                              f"(length {length[k]:.3g}); every wall and dummy particle needs a unit normal")
+    live = np.nonzero(np.asarray(kind) != Kind.DUMMY)[0]
+    if len(live) < 2:
+        return
+    pair = closest_pair_below(x[live], MIN_GAP * d)
+    if pair is not None:
+        i, j, r = int(live[pair[0]]), int(live[pair[1]]), pair[2]
+        raise ConfigError(f"scene: particles {i} at {np.round(x[i], 6).tolist()} and {j} at "
+                          f"{np.round(x[j], 6).tolist()} are {r / d:.3g} d apart, under {MIN_GAP} d "
+                          "(a duplicate, or water not carved where an obstacle is)")
+
+
+def closest_pair_below(x: np.ndarray, r: float):
+    """(i, j, distance) of some pair closer than r, or None: cells of side r/sqrt(3) hold at
+    most one particle of a set with no such pair, so a second in a cell, or a close one in the 124
+    cells around, is the pair."""
+    h = r / np.sqrt(3.0)
+    cell = np.floor((x - x.min(axis=0)) / h).astype(np.int64)
+    dims = cell.max(axis=0) + 5
+    key = ((cell[:, 0] + 2) * dims[1] + cell[:, 1] + 2) * dims[2] + cell[:, 2] + 2
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    same = np.nonzero(ks[1:] == ks[:-1])[0]
+    if len(same):
+        i, j = order[same[0]], order[same[0] + 1]
+        return int(i), int(j), float(np.linalg.norm(x[i] - x[j]))
+    reach = 2  # r / h = sqrt(3) < 2 cells
+    for off in itertools.product(range(-reach, reach + 1), repeat=3):
+        if off <= (0, 0, 0):  # each unordered neighbour pair once
+            continue
+        shift = (off[0] * dims[1] + off[1]) * dims[2] + off[2]
+        pos = np.searchsorted(ks, ks + shift)
+        pos = np.minimum(pos, len(ks) - 1)
+        hit = ks[pos] == ks + shift
+        if hit.any():
+            a, b = order[hit], order[pos[hit]]
+            dist = np.linalg.norm(x[a] - x[b], axis=1)
+            close = np.nonzero(dist < r * (1 - 1e-9))[0]
+            if len(close):
+                k = close[0]
+                return int(a[k]), int(b[k]), float(dist[k])
+    return None
