@@ -139,3 +139,16 @@ def test_closest_pair_search_agrees_with_brute_force():
         assert (got is not None) == bool((dist < 0.04).any()), trial
         if got is not None:
             assert got[2] == pytest.approx(dist[got[0], got[1]]) and got[2] < 0.04
+
+
+def test_a_lattice_past_the_available_memory_is_refused_before_numpy_allocates_it():
+    # 0.2 m cubed at d = 0.1 mm is 8e9 points: refused with the estimate and the largest spacing that
+    # fits (here against a stated 1 GB), not left to the out-of-memory killer
+    from tmps.boundaries.checks import check_memory
+    from tmps.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"numerics.spacing = 0.0001 m: about 8e\+09 particles"):
+        geometry.lattice((0, 0, 0), (0.2, 0.2, 0.2), 1e-4)
+    with pytest.raises(ConfigError, match=r"more than the 1 GB available; the largest spacing that fits is about 0.00"):
+        check_memory(1e6, 1e-3, available=1e9)
+    check_memory(1e5, 1e-3, available=1e9)  # 0.8 GB fits

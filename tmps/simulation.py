@@ -23,7 +23,7 @@ from tmps.errors import ConfigError
 from tmps.solids.gravel import BodySpec, quat_matrix
 from tmps.boundaries.inflow import Inflow, InflowSpec
 from tmps.solids.saltation import Saltation
-from tmps.boundaries.checks import check_layout
+from tmps.boundaries.checks import check_layout, check_memory
 from tmps.mps.pressure import PressureSolver
 from tmps.mps.reference import lattice_offsets
 from tmps.mps.neighbors import GRIDS, GridSpec, NeighborList
@@ -119,6 +119,7 @@ class Simulation:
         _check_sink_room(layout.sinks, self.lo, self.hi, cfg.numerics.outflow_wait * d.d)
         n_solid = sum(len(spec.offsets) for spec in layout.bodies)
         n = len(layout.x) + n_solid + layout.spare_particles
+        check_memory(n, d.d)  # before the fields are allocated
         self.particles = Particles(n)
         self.particles.load(layout.x, layout.kind, v=layout.v, normal=layout.normal)
         self.next_id = len(layout.x)

@@ -8,6 +8,11 @@
   added). Dummies, which only fill the number density, may crowd where a curved bed's columns
   fan out;
 - every particle inside the domain box (checked by :class:`tmps.simulation.Simulation`).
+
+And the memory preflight (:func:`check_memory`): a lattice about to be built
+(:func:`tmps.boundaries.geometry.lattice`) and a simulation about to be allocated are refused
+when their particles would need more memory than is available now, naming the estimate and the
+largest spacing that fits.
 """
 
 from __future__ import annotations
@@ -21,6 +26,39 @@ from tmps.state import Kind
 
 #: two particles closer than this many spacings are refused
 MIN_GAP = 0.5
+
+#: resident bytes per particle at the default numerics (measured: the dam break's fine and peer
+#: presets, 51,288 and 166,986 particles, 483 and 1,152 MB resident: 5.8 kB a particle) and the
+#: process's base (Taichi, numpy, the compiled kernels)
+BYTES_PER_PARTICLE = 6.0e3
+BASE_BYTES = 2.0e8
+
+
+def available_bytes() -> float:
+    """MemAvailable of /proc/meminfo (Linux), else the free physical pages; inf when unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        import os
+
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return float("inf")
+
+
+def check_memory(particles: float, d: float, available: float | None = None) -> None:
+    """Refuse ``particles`` at spacing ``d`` when they would need more than the available memory."""
+    need = BASE_BYTES + BYTES_PER_PARTICLE * particles
+    have = available_bytes() if available is None else available
+    if need > have:
+        fits = d * (BYTES_PER_PARTICLE * particles / max(have - BASE_BYTES, 1.0)) ** (1.0 / 3.0)
+        raise ConfigError(f"numerics.spacing = {d:g} m: about {particles:.3g} particles, {need / 1e9:.3g} GB, more "
+                          f"than the {have / 1e9:.3g} GB available; the largest spacing that fits is about {fits:.3g} m")
 
 
 def check_layout(x: np.ndarray, kind: np.ndarray, normal: np.ndarray | None, d: float) -> None:

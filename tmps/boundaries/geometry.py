@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tmps.boundaries.checks import check_memory
 from tmps.boundaries.meshes import load_triangles, nearest_surface, winding_number
 from tmps.errors import ConfigError
 from tmps.state import Kind
@@ -21,6 +22,7 @@ def lattice(lo, hi, d: float) -> np.ndarray:
     """Points (k + 1/2) d inside the box [lo, hi] (sizes rounded to whole spacings)."""
     lo = np.asarray(lo, float)
     counts = np.maximum(0, np.round((np.asarray(hi, float) - lo) / d).astype(int))
+    check_memory(float(np.prod(counts.astype(float))), d)  # before numpy allocates them
     axes = [lo[a] + (np.arange(counts[a]) + 0.5) * d for a in range(3)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
 
