@@ -64,6 +64,9 @@ def profile(sim) -> dict:
     rho = sim.cfg.fluid.density
     g = float(np.linalg.norm(sim.derived.gravity))
     fluid = a["kind"] == Kind.FLUID
+    if not fluid.any():  # every water particle gone (domain.escape = delete)
+        return {k: float("nan") for k in ("z_surface", "p_bottom", "p_bottom_ref", "deep_rel_error",
+                                          "kinetic_energy", "min_fluid_z")}
     top = fluid & (surf == 1) & (a["x"][:, 2] > 0.5 * s.depth)
     z_s = float(a["x"][top, 2].mean()) if top.any() else float(a["x"][fluid, 2].max())
     x = a["x"]

@@ -126,3 +126,26 @@ def test_water_squeezed_into_the_side_gap_stays_bounded():
     assert sim.t < 0.08
     assert max(top) < bound, f"top speed {max(top):.3g} m/s at step {int(np.argmax(top)) + 1}"
     assert max(top) > 2.0  # the squeeze happened: the gap's water runs up the wall at 2-3 m/s
+
+
+@pytest.mark.slow
+def test_water_thrown_out_of_the_box_stops_the_run_or_is_deleted_and_booked(tmp_path):
+    # gravity turned upward (+30 m/s^2) throws the hydrostatic tank's water out of its open top and
+    # out of the domain box: with domain.escape = stop (the default) the run stops naming it; with
+    # delete it goes on, every particle that left is booked (series.csv and run.json), and the
+    # water's books close: the particles left are the initial ones less the escaped
+    from tmps.app import runner, scene
+    from tmps.errors import StabilityError
+    from tmps.io.output import read_series
+
+    sc = scene.load("hydrostatic")
+    up = {"physics": {"gravity": [0.0, 0.0, 30.0]}, "run": {"t_end": 0.12}, "output": {"vtu": False}}
+    with pytest.raises(StabilityError, match="left the domain"):
+        runner.run(sc, sc.config("ci", [up]), tmp_path / "stop", progress=False)
+    info = runner.run(sc, sc.config("ci", [up, {"domain": {"escape": "delete"}}]), tmp_path / "delete", progress=False)
+    assert info["status"] == "finished"
+    gone = info["escaped"]["water"]
+    assert gone > 100 and info["escaped"]["water_volume_m3"] == pytest.approx(gone * 0.01 ** 3)
+    s = read_series(tmp_path / "delete" / "series.csv")
+    assert s["escaped_water"][-1] <= gone and np.all(np.diff(s["escaped_water"]) >= 0)
+    assert info["particles"]["fluid"] - gone > 0

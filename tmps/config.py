@@ -190,6 +190,14 @@ class Run:
 
 
 @dataclass(frozen=True)
+class Domain:
+    escape: str = param("stop", choices=("stop", "delete"),
+                        doc="a particle that leaves the domain box: stop the run (the validation scenes), or "
+                            "delete it (a gravel with all its particles, once its centre leaves) and count it in "
+                            "the books escaped_water, escaped_solid, escaped_gravel")
+
+
+@dataclass(frozen=True)
 class Checkpoint:
     interval: float = param(0.1, "s", 0.0, 1e5, lo_open=True, doc="simulated time between checkpoints")
     wall_interval: float = param(600.0, "s", 1.0, 1e6, doc="wall time between checkpoints, whichever comes first")
@@ -198,7 +206,7 @@ class Checkpoint:
 
 SECTIONS = {"fluid": Fluid, "physics": Physics, "numerics": Numerics, "solid": Solid, "abrasion": Abrasion,
             "output": Output,
-            "run": Run, "checkpoint": Checkpoint}
+            "run": Run, "checkpoint": Checkpoint, "domain": Domain}
 
 
 @dataclass(frozen=True)
@@ -211,6 +219,7 @@ class Config:
     output: Output
     run: Run
     checkpoint: Checkpoint
+    domain: Domain
     scene: Any  # the scene file's own frozen dataclass of parameters
 
     def to_dict(self) -> dict:

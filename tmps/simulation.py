@@ -262,10 +262,23 @@ class Simulation:
         lo[axis] = np.nextafter(x_out, np.inf)  # strictly past
         return self.remove_in([(lo, np.full(3, np.inf))])
 
-    def remove_in(self, sinks) -> dict:
+    def escape(self) -> dict:
+        """``domain.escape = delete``: the water particles and the gravels (centre) outside the
+        domain box are deleted (:meth:`remove_in` of the six slabs around it) and booked as escaped."""
+        big = 1e30
+        lo, hi = self.lo, self.hi
+        slabs = []
+        for a in range(3):
+            below_hi, above_lo = np.full(3, big), np.full(3, -big)
+            below_hi[a], above_lo[a] = lo[a], hi[a]
+            slabs += [(np.full(3, -big), below_hi), (above_lo, np.full(3, big))]
+        return self.remove_in(slabs, book="escaped")
+
+    def remove_in(self, sinks, book: str = "out") -> dict:
         """Outflow: delete the water particles and the gravels (centre) inside any of the ``sinks``
         boxes [(lo, hi), ...], compacting the arrays; returns the counts removed (also added to
-        :attr:`books`). Wall and dummy particles stay."""
+        :attr:`books`, as water_out, solid_out, gravel_out, or escaped_* with ``book`` = escaped).
+        Wall and dummy particles stay."""
         p, b = self.particles, self.bodies
         big = 1e30
         lo = np.ascontiguousarray(np.clip([np.asarray(s[0], float) for s in sinks], -big, big))
@@ -274,9 +287,10 @@ class Simulation:
                                                                       len(lo), lo, hi, p.keep))
         removed = p.compact() if water + solid else 0
         assert removed == water + solid
-        self.books["water_out"] += water
-        self.books["solid_out"] += solid
-        self.books["gravel_out"] += gone
+        keys = ("water_out", "solid_out", "gravel_out") if book == "out" else \
+            ("escaped_water", "escaped_solid", "escaped_gravel")
+        for key, count in zip(keys, (water, solid, gone)):
+            self.books[key] = self.books.get(key, 0) + count
         return {"water": water, "solid": solid, "bodies": gone}
 
     def feed(self, most: int = 16) -> int:

@@ -113,6 +113,9 @@ def advance(sim, timers: dict | None = None) -> dict:
         sim.drain()                                                  # outflow, if no build took it in time
     mark("boundaries")
     vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
+    if int(out) and sim.cfg.domain.escape == "delete":
+        sim.escape()                                                 # delete and book what left the box
+        vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
     info = {"step": sim.step, "t": sim.t, "dt": dt, "cg_iterations": it, "cg_residual": res,
             "vmax": float(vmax), "courant": float(vmax) * dt / d.d, "amax": float(amax)}
     sim.last = info

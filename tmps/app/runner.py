@@ -165,7 +165,10 @@ def _run(scene, cfg, out_dir, progress: bool, resume: bool) -> dict:
 
     def measure():
         with clock("series"):
-            out.add_row(scene.measure(sim))
+            row = scene.measure(sim)
+            if cfg.domain.escape == "delete":  # what left the box so far, beside the scene's own
+                row.update({k: sim.books.get(k, 0) for k in ESCAPED})
+            out.add_row(row)
 
     def frame():
         with clock("output"):
@@ -225,6 +228,9 @@ def _run(scene, cfg, out_dir, progress: bool, resume: bool) -> dict:
                     particle_steps_per_s=sim.particles.n * done / max(wall, 1e-9), wall_split_s=clock.split(wall))
         if sim.bed is not None:
             info["bed"] = bed_summary(sim.bed.to_numpy(), sim.derived.d)
+        if cfg.domain.escape == "delete":
+            info["escaped"] = {**{k[len("escaped_"):]: int(sim.books.get(k, 0)) for k in ESCAPED},
+                               "water_volume_m3": sim.books.get("escaped_water", 0) * sim.derived.d ** 3}
         if status == "finished":
             finish = getattr(scene.module, "finish", None)
             if finish is not None:
@@ -235,14 +241,19 @@ def _run(scene, cfg, out_dir, progress: bool, resume: bool) -> dict:
     return info
 
 
+#: the books of domain.escape = delete (series.csv columns and run.json's ``escaped``)
+ESCAPED = ("escaped_water", "escaped_solid", "escaped_gravel")
+
 #: config sections a resumed run may set anew (they do not change the physics)
-RESUME_MAY_CHANGE = ("run", "output", "checkpoint")
+RESUME_MAY_CHANGE = ("run", "output", "checkpoint", "domain")
 
 
 def _first_difference(a, b, where=""):
     """The dotted key of the first value that differs between two nested dicts (None: equal)."""
     if isinstance(a, dict) and isinstance(b, dict):
         for k in sorted(set(a) | set(b)):
+            if k not in a:  # a key the checkpoint's writer did not have yet: its default holds
+                continue
             got = _first_difference(a.get(k), b.get(k), f"{where}.{k}" if where else k)
             if got is not None:
                 return got
