@@ -196,6 +196,7 @@ def test_a_truncated_newest_checkpoint_falls_back_to_the_one_before_with_the_sam
     np.testing.assert_array_equal(xa, xb)
 
 
+@pytest.mark.slow
 def test_checkpoints_that_do_not_load_or_match_their_digest_are_refused(tmp_path):
     # an altered array (same size, same zip structure) fails the SHA-256; with every checkpoint bad
     # the resume stops with one line naming each and why, exit 2, no traceback
@@ -233,6 +234,7 @@ def test_a_checkpoint_of_another_configuration_is_refused_naming_the_difference(
                    progress=False, resume=True)
 
 
+@pytest.mark.slow
 def test_a_live_lock_refuses_a_second_writer_and_a_stale_one_is_taken_over(tmp_path):
     # run.lock names a live process (a sleeping child): --resume and --overwrite fail at once with
     # its pid, the folder untouched; once that process is gone the lock is stale and taken over
