@@ -56,6 +56,7 @@ def test_mesh_wall_of_a_box_is_the_box_obstacle(lo, hi):
     assert np.abs(a[2] - b[2]).max() < 1e-9
 
 
+@pytest.mark.slow  # 18 s: winding numbers of a sphere's mesh over the lattice around it
 def test_mesh_wall_outside_a_sphere_is_a_vessel_with_inward_normals():
     # a sphere as a vessel: layer k holds the points (k + 1/2) d +- d/2 from the surface, so the
     # three layers lie within 3.5 d outside it and the wall layer within 1.5 d; the facets lie

@@ -216,9 +216,10 @@ def test_checkpoints_that_do_not_load_or_match_their_digest_are_refused(tmp_path
     files[1].write_bytes(b"not a zip")
     r = subprocess.run(_cli("run", "--resume", str(out), "--no-progress"), capture_output=True, text=True)
     assert r.returncode == 2
-    err = r.stderr.strip().splitlines()
-    assert "Traceback" not in r.stderr and err[-1].startswith("tmps: error:") and "no valid checkpoint" in err[-1]
-    assert files[0].name in err[-1] and files[1].name in err[-1]
+    errors = [line for line in r.stderr.splitlines() if line.startswith("tmps: error:")]
+    assert "Traceback (most recent call last)" not in r.stderr and len(errors) == 1, r.stderr[-1500:]
+    assert "no valid checkpoint" in errors[0] and files[0].name in errors[0] and files[1].name in errors[0]
+    assert "not a zip archive" in errors[0]  # the overwritten one, said plainly
 
 
 @pytest.mark.slow

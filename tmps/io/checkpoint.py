@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -102,6 +103,8 @@ def newest_valid(run_dir, warn=None) -> tuple[Path, dict]:
     bad = []
     for path in reversed(files):
         try:
+            if not zipfile.is_zipfile(path):
+                raise TmpsError("not a zip archive: truncated or overwritten")
             return path, load(path)
         except Exception as exc:  # a truncated zip, a bad member, a digest mismatch, unreadable JSON
             why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
