@@ -80,6 +80,9 @@ def drop(cls: int, alpha: float, quick: bool = False) -> dict:
 def alpha_for(rows: list[dict], target: float) -> float:
     """Linear interpolation of alpha_res at e = target (nan when the sweep does not bracket it)."""
     pts = sorted((r["alpha"], r["restitution"]) for r in rows if r["impacted"])
+    for a, e in pts:
+        if abs(e - target) <= 1e-9:  # hit (the held rebound gives e = alpha_res)
+            return a
     for (a0, e0), (a1, e1) in zip(pts, pts[1:]):
         if (e0 - target) * (e1 - target) <= 0 and e1 != e0:
             return a0 + (target - e0) * (a1 - a0) / (e1 - e0)
