@@ -197,13 +197,12 @@ def settling(args) -> int:
     backend.init(args.arch, "f64")
     classes = [int(c) for c in args.classes.split(",")]
     spacings = [float(v) for v in args.spacings.split(",")]
-    over = []
     lines = ["| class | d (cm) | D (cm) | D/d | particles | fall (m) | terminal (m/s) | the window before (m/s) "
              "| Ferguson & Church (m/s) | gap | Cheng (m/s) | gap | F&C in the column (m/s) | gap | wall (s) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for d in spacings:
         for cls in classes:
-            r = settle(cls, d, over)
+            r = settle(cls, d)
             print(f"class {cls} d {d:g} m: {r['terminal']:.3f} m/s (before {r['before']:.3f}), Ferguson & Church "
                   f"{r['ferguson_church']:.3f}, Cheng {r['cheng']:.3f} m/s; {r['wall']:.0f} s", flush=True)
             steady = "" if r["steady"] else " (not steady)"
