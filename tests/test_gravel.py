@@ -154,6 +154,7 @@ def _run(preset, overrides=(), every=5):
         rec = {"rows": rows, "c0": c0, "c": tab["c"], "v": tab["v"], "d": sim.derived.d,
                "impact": sc.module.first_impact(sim), "cfg": cfg,
                "bed": sim.bed.to_numpy() if sim.bed is not None else None,
+               "open": sim.bodies.to_numpy()["log_open"].copy(), "mass": tab["mass"].copy(),
                "finite": bool(np.isfinite(sim.particles.to_numpy(("x",))["x"]).all())}
     return rec
 
@@ -223,6 +224,49 @@ def test_drop_wears_the_bed_under_the_impact(single_drop, tmp_path):
     assert 1 <= bed["class_contacts"][k] <= r["rows"][-1]["impacts0"]
     assert np.allclose(bed["wear_class"][:, k], bed["wear"], rtol=1e-12)
     assert bed["wear"].max() <= r["cfg"].abrasion.alpha * bed["class_impulse"][k] * d * (1 + 1e-12)
+    # at rest the last collision has ended: the repulsion that holds the gravel up every step is
+    # no part of it. Each collision books the repulsion of its fast approach only, (1 + alpha_res)
+    # M |u_n| per step of it with |u_n| at most the fastest sinking speed of the run; a booking
+    # that went on through the resting steps would add about (1 + alpha_res) M g dt a step
+    alpha_res = r["cfg"].solid.repulsion
+    fastest = max(abs(row["w0"]) for row in r["rows"])
+    assert r["open"][0] == 0
+    assert bed["class_impulse"][k] <= bed["class_contacts"][k] * (1 + alpha_res) * r["mass"][0] * fastest * (1 + 1e-9)
+
+
+def test_a_collision_ends_when_the_gravel_comes_to_rest_on_the_bed():
+    # eqs. 11-13 driven step by step on a class-1 gravel lying on the bed of a dry tank, its
+    # normal velocity set before each call as the step's solve would leave it: one impact at
+    # 0.5 m/s, then resting contact approaching at 1 cm/s (gravity g dt against the repulsion)
+    # for eight steps. The collision is the impact alone: it closes on the first resting step with
+    # the impulse (1 + alpha) M 0.5 of that impact, the held rebound lifts the gravel to alpha 0.5
+    # then and once only, and the resting steps book nothing, however long the rest lasts
+    from tmps.solids import bodies as rigid
+
+    sc = scene.load("gravel_drop")
+    cfg = sc.config("ci", [{"scene": {"depth": 0.0, "release_height": 0.0}}])
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        p, b, d, sol = sim.particles, sim.bodies, sim.derived, cfg.solid
+        sim.refresh_neighbors()
+        b.index(p)  # each body's particles, as the step lists them before the repulsion
+        alpha, mass = sol.repulsion, float(b.table()["mass"][0])
+        assert sol.rebound == "held" and 0.01 < d.impact_coef * gravel.nominal_diameter(1, d.d) ** 0.5 < 0.5
+        seen = []
+        for u in [-0.5] + [-0.01] * 8:
+            b.state.v[0] = [0.0, 0.0, u]
+            rigid.repel(b.used, p.dyn, p.info, sim.neighbors.rows, b.state, b.info, b.members, b.width,
+                        b.log, sol.contact_distance * d.d, alpha, 0.0, d.d, 1e-3, d.impact_coef,
+                        sol.density_ratio * cfg.fluid.density, 1)
+            a = b.to_numpy()
+            seen.append({k: float(a[f"log_{k}"][0]) for k in ("started", "open", "closed", "event_impulse", "impacts")}
+                        | {"w": float(a["state_v"][0, 2])})
+    assert seen[0]["started"] == 1 and seen[0]["open"] == 1 and seen[0]["w"] == pytest.approx(0.5 * alpha)
+    assert seen[1]["closed"] == 1 and seen[1]["open"] == 0
+    assert seen[1]["event_impulse"] == pytest.approx((1 + alpha) * mass * 0.5, rel=1e-12)
+    assert seen[1]["w"] == pytest.approx(0.5 * alpha, rel=1e-12)  # the held rebound
+    for row in seen[2:]:  # resting: repelled (w = alpha 0.01 > 0) but no collision opens or closes
+        assert row["started"] == row["open"] == row["closed"] == 0 and row["w"] == pytest.approx(0.01 * alpha)
+    assert seen[-1]["impacts"] == 1  # one contact all along
 
 
 @pytest.mark.slow

@@ -108,6 +108,35 @@ def test_sigkill_during_a_frame_write_resumes_without_gap_or_duplicate(tmp_path)
     assert not list(out.rglob("*.tmp"))  # the orphaned temporary file of the killed write is gone
 
 
+@pytest.mark.slow
+def test_a_full_disk_during_a_frame_write_stops_the_run_and_it_resumes(tmp_path, monkeypatch, capsys):
+    # the disk fills as frame 3 is written (TMPS_FAULT_FULL_AT fails that write with ENOSPC after
+    # its temporary file, as a full disk would): the run stops with one line and exit code 2,
+    # is marked failed, keeps its checkpoints, and --resume then finishes it with every frame once
+    from tmps import cli
+
+    out = tmp_path / "run"
+    common = ["--no-progress", "--set", "output.interval=0.02", "--set", "checkpoint.interval=0.01"]
+    monkeypatch.setenv("TMPS_FAULT_FULL_AT", "000003.vtu")
+    assert cli.main(["run", "dam_break", "--preset", "ci", "--out", str(out), "--t-end", "0.1", *common]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("tmps: error: writing ") and "000003.vtu" in err[-1]
+    assert "No space left on device" in err[-1] and f"tmps run --resume {out}" in err[-1]
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "failed" and "No space left" in meta["error"]
+    kept = ckpt.load(ckpt.latest(out))["meta"]
+    assert 0.05 <= kept["t"] < 0.06 + 1e-3  # the checkpoint at 0.05 s (every 0.01 s), before frame 3 at 0.06 s
+    assert not list(out.rglob("*.tmp")) and not (out / "particles" / "000003.vtu").exists()
+    monkeypatch.delenv("TMPS_FAULT_FULL_AT")
+    assert cli.main(["run", "--resume", str(out), "--no-progress"]) == 0
+    frames = sorted(p.name for p in (out / "particles").glob("*.vtu"))
+    assert frames == [f"{k:06d}.vtu" for k in range(6)]  # t = 0, 0.02, ..., 0.1: no gap
+    pvd = (out / "particles.pvd").read_text()
+    times = [float(s.split('"')[1]) for s in pvd.split("timestep=")[1:]]
+    np.testing.assert_array_equal(_slot_of(times, 0.02, 1e-3), np.arange(6))  # none duplicated
+    assert json.loads((out / "run.json").read_text())["status"] == "finished"
+
+
 def test_sigint_writes_a_checkpoint_and_exits_130(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen(_cli("run", "dam_break", "--out", str(out), "--no-progress",

@@ -19,3 +19,7 @@ class StabilityError(TmpsError):
 
 class BackendError(TmpsError):
     """Taichi was initialised twice with different settings, or not at all."""
+
+
+class OutputError(TmpsError):
+    """An output file could not be written (disk full, folder gone or not writable)."""

@@ -6,7 +6,11 @@ checkpoint is written every ``checkpoint.interval`` simulated seconds or
 end, and on SIGINT/SIGTERM; ``resume=True`` continues from the newest
 checkpoint, rewinding the particle series and series.csv to it, so frames
 are neither duplicated nor skipped. A stability error keeps the last good
-checkpoint and records the reason in run.json.
+checkpoint and records the reason in run.json. So does a file that cannot be
+written (a full disk, a folder removed under the run): the run stops at once
+with one line naming the file, the cause and the ``--resume`` command, and the
+checkpoints already written stay as they were (a new one replaces none until
+it is whole).
 
 Series rows, frames and checkpoints are written at the first step at or past
 each of their times (a row records its own t): the step is never shortened to
@@ -33,7 +37,7 @@ import numpy as np
 from tmps import __version__, backend
 from tmps.bed.abrasion import bed_summary
 from tmps.config import derive
-from tmps.errors import StabilityError, TmpsError
+from tmps.errors import OutputError, StabilityError, TmpsError
 from tmps.io import checkpoint as ckpt
 from tmps.io.lock import RunLock
 from tmps.io.output import OutputDir, read_series
@@ -216,10 +220,17 @@ def _run(scene, cfg, out_dir, progress: bool, resume: bool) -> dict:
     except Interrupted as err:
         info["error"] = str(err)
         raise
+    except OSError as err:
+        status = "failed"
+        kept = ckpt.latest(out.root)
+        info["error"] = (f"writing {err.filename or 'the output'} failed at step {sim.step}, t = {sim.t:.6g} s: "
+                         f"{err.strerror or err}; the run is stopped, its newest checkpoint kept "
+                         f"({kept.name if kept else 'none'}): make room, then continue with: tmps run --resume {out.root}")
+        raise OutputError(info["error"]) from err
     finally:
         if bar is not None:
             bar.close()
-        out.flush_series()
+        _unless_full(out.flush_series)
         wall = time.perf_counter() - wall0
         done = sim.step - steps0
         info.update(status=status, wall_s=wall, steps=sim.step, steps_this_process=done, t=sim.t,
@@ -236,9 +247,18 @@ def _run(scene, cfg, out_dir, progress: bool, resume: bool) -> dict:
             if finish is not None:
                 finish(sim, layout)
             info["summary"] = scene.summarize(read_series(out.root / "series.csv"), cfg, layout)
-        out.write_run_json(info)
+        _unless_full(out.write_run_json, info)
         sim.destroy()
     return info
+
+
+def _unless_full(write, *args) -> None:
+    """``write(*args)``; where the disk refuses it too, a warning instead of an error that would
+    hide the one that stopped the run."""
+    try:
+        write(*args)
+    except OSError as err:
+        print(f"tmps: warning: {getattr(write, '__name__', 'write')} failed too: {err.strerror or err}", file=sys.stderr)
 
 
 #: the books of domain.escape = delete (series.csv columns and run.json's ``escaped``)

@@ -5,11 +5,14 @@ one, or none: never half a file.
 
 Fault injection for the crash-safety tests: with ``TMPS_FAULT_KILL_AT=NAME``
 in the environment, the process SIGKILLs itself after writing the temporary
-file of ``NAME`` and before renaming it, the worst moment to die.
+file of ``NAME`` and before renaming it, the worst moment to die; with
+``TMPS_FAULT_FULL_AT=NAME`` the write of ``NAME`` fails there as on a full
+disk (OSError ENOSPC), the temporary file removed.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import signal
@@ -46,6 +49,8 @@ def atomic_path(path, keep_extension: bool = False):
         os.chmod(tmp, _FILE_MODE)  # mkstemp makes 0600; outputs are ordinary files
         if os.environ.get("TMPS_FAULT_KILL_AT") == path.name:
             os.kill(os.getpid(), signal.SIGKILL)
+        if os.environ.get("TMPS_FAULT_FULL_AT") == path.name:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

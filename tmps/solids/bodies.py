@@ -400,10 +400,12 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
     """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it.
 
     A collision (eq. 13's) opens on the step the repulsion first acts on a gravel that was out of
-    contact, sums the repulsion's impulse M |dv| while it goes on acting (the rebound), and closes on
-    the first step it does not (the gravel moves away, rests or rolls): ``log.closed`` is 1 on that
-    step, with the collision's impulse, its initial normal velocity and the wall particle it began
-    on. Steps of resting or rolling contact after it open nothing: only a gravel that left the wall
+    contact, sums the repulsion's impulse M |dv| while it goes on acting on a fast approach (the
+    rebound), and closes on the first step it does not: the gravel moves away, or it is still in
+    contact but approaches slower than the collision threshold below (it rests or rolls, and the
+    repulsion that holds it up from then on is no part of the collision). ``log.closed`` is 1 on
+    that step, with the collision's impulse, its initial normal velocity and the wall particle it
+    began on. Steps of resting or rolling contact after it open nothing: only a gravel that left the wall
     and comes back begins a new one, and only if it comes back at a normal speed of at least
     ``impact_coef`` sqrt(D) (``Derived.impact_coef``: a share of its settling velocity, D its nominal
     diameter from its mass and ``rho_s``). A slower return (a grain rattled on the bed by the
@@ -422,6 +424,7 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
         log[b].started = 0
         log[b].closed = 0
         acted = 0
+        settled = 0
         if binfo[b].alive == 1:
             normal = ti.Vector([0.0, 0.0, 0.0])
             contacts = 0
@@ -450,10 +453,11 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
                     acted = 1
                     log[b].impulse = binfo[b].mass * dv.norm()
                     log[b].impulse_sum += log[b].impulse
+                    diameter = ti.pow(6.0 * binfo[b].mass / (ti.math.pi * rho_s), 1.0 / 3.0)
+                    fast = -u >= impact_coef * ti.sqrt(diameter)
                     if log[b].touching == 0:
                         log[b].impacts += 1
-                        diameter = ti.pow(6.0 * binfo[b].mass / (ti.math.pi * rho_s), 1.0 / 3.0)
-                        if -u >= impact_coef * ti.sqrt(diameter):
+                        if fast:
                             log[b].started = 1
                             log[b].open = 1  # a collision begins: approaching fast enough, out of contact before
                             log[b].event_impulse = 0.0
@@ -465,12 +469,14 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
                             log[b].u_in = u
                             log[b].zeta = zeta
                             log[b].u_out = NOT_YET
-                    if log[b].open == 1:
+                    elif log[b].open == 1 and not fast:
+                        settled = 1  # still in contact, now approaching slowly: the rebound is over, the gravel rests or rolls
+                    if log[b].open == 1 and settled == 0:
                         log[b].event_impulse += log[b].impulse
             if log[b].impacts == 1 and touching == 0 and log[b].u_out == NOT_YET:
                 log[b].u_out = state[b].v.dot(log[b].zeta)  # separation: the first step out of contact
             log[b].touching = touching
-        if log[b].open == 1 and acted == 0:  # the rebound is over (or the gravel gone): the collision ends
+        if log[b].open == 1 and (acted == 0 or settled == 1):  # the rebound is over (or the gravel gone): the collision ends
             if held == 1 and binfo[b].alive == 1:
                 zeta = log[b].event_zeta
                 target = -alpha * log[b].event_un
