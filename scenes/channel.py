@@ -334,7 +334,8 @@ def summarize(series, cfg, layout) -> dict:
         series["water_in"][-1] - series["water_out"][-1] - series["water_carved"][-1])
     out = {"discharge_set": s.discharge, "discharge_measured": q_meas,
            "discharge_error": q_meas / s.discharge - 1.0 if s.discharge else 0.0,
-           "depth_measured": h_meas, "depth_normal_manning": h_n, "velocity_measured": u_meas,
+           "depth_measured": h_meas, "depth_normal_manning": h_n, "depth_error": h_meas / h_n - 1.0 if h_n else 0.0,
+           "velocity_measured": u_meas,
            "velocity_normal": u_n, "u_star": u_star, "froude": u_meas / math.sqrt(g * max(h_meas, 1e-9)),
            "wear_centre_mean": layout.extra.get("wear_centre", 0.0),
            "wear_walls_mean": layout.extra.get("wear_walls", 0.0),
@@ -345,6 +346,13 @@ def summarize(series, cfg, layout) -> dict:
     out["headline"] = (f"Q {q_meas:.3f} m^3/s (set {s.discharge:.3f}), depth {h_meas:.3f} m (normal {h_n:.3f}), "
                        f"velocity {u_meas:.2f} m/s (normal {u_n:.2f}); {out['gravel_fed']} gravel fed")
     return out
+
+
+#: ``tmps sweep``'s plots: a panel each, the summary's keys drawn in it against each swept key
+SWEEP = {"central third (mm/h)": ["erosion.centre_mm_per_h"],
+         "deepest point (mm/h)": ["erosion.deepest_mm_per_h"],
+         "error against set / normal": ["discharge_error", "depth_error"],
+         "share of wear": [f"classes.{c}.wear_share" for c in CLASSES]}
 
 
 def erosion_rates(cfg, layout, u_star: float, g: float, t: float) -> dict:

@@ -1,4 +1,4 @@
-"""``tmps`` command line: run, check, scenes, render, report, bench, calibrate."""
+"""``tmps`` command line: run, check, sweep, scenes, render, report, bench, calibrate."""
 
 from __future__ import annotations
 
@@ -123,6 +123,31 @@ def cmd_check(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from tmps.app import scene as scene_mod
+    from tmps.app import sweep as sweep_mod
+
+    sc = scene_mod.load(args.scene)
+    sets = list(args.set or []) + ([f"run.t_end={args.t_end}"] if args.t_end is not None else []) \
+        + ([f"numerics.precision={args.precision}"] if args.precision else [])
+    axes = sweep_mod.parse_grid(args.grid or [])
+    if args.workers < 1:
+        from tmps.errors import ConfigError
+
+        raise ConfigError(f"--workers {args.workers}: give 1 or more")
+    slurm = sweep_mod.slurm_options(args.slurm) if args.slurm is not None else None
+    if args.dry_run:
+        print(sweep_mod.dry_run(sweep_mod.plan(sc, args.preset, axes, args.zip, Path(args.out).resolve(), sets)))
+        return 0
+    rec = sweep_mod.sweep(sc, args.preset, axes, args.out, zipped=args.zip, sets=sets, workers=args.workers,
+                          scheduler=args.scheduler, slurm=slurm, arch=args.arch, progress=not args.no_progress,
+                          log=lambda m: print(m, file=sys.stderr))
+    c = rec["counts"]
+    print(f"sweep of {sc.name} {args.preset}: {c['finished']} finished, {c['failed']} failed of {len(rec['points'])} "
+          f"points -> {Path(args.out) / 'sweep.csv'}" + (f", {', '.join(rec['figures'])}" if rec["figures"] else ""))
+    return 0 if c["failed"] == 0 else 1
+
+
 def cmd_scenes(args) -> int:
     from tmps.app import scene as scene_mod
 
@@ -203,6 +228,21 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a scene's configuration without running it")
     scene_args(p)
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("sweep", help="one run per point of a parameter grid, on Dask (a local cluster by default)")
+    scene_args(p)
+    p.add_argument("--grid", action="append", metavar="SECTION.KEY=V1,V2,...",
+                   help="a swept parameter and its values (repeatable; the points are the product)")
+    p.add_argument("--zip", action="store_true", help="pair the grids' values in order instead of their product")
+    p.add_argument("--out", required=True, help="the sweep's folder: sweep.json, sweep.csv, plots, one folder a point")
+    p.add_argument("--workers", type=int, default=1, help="runs at once (local workers, or Slurm jobs; default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--slurm", nargs="*", metavar="KEY=VALUE",
+                   help="Slurm jobs by dask-jobqueue, e.g. --slurm queue=gpu cores=8 memory=32GB walltime=04:00:00")
+    p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"), help="Taichi backend of every run")
+    p.add_argument("--dry-run", action="store_true", help="list the points, folders and cost; run nothing")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("scenes", help="list the scenes and their presets")
     p.set_defaults(func=cmd_scenes)

@@ -16,7 +16,9 @@ A scene module defines
 - optionally ``camera(cfg) -> {"box": [lo, hi]}``: the box the renderer frames;
 - optionally ``report(run_dir, series, meta)``: plots and Markdown for report.md;
 - optionally ``finish(sim, layout)``: read the finished simulation's state
-  (e.g. the gravel's impact record) into ``layout.extra`` for ``summarize``.
+  (e.g. the gravel's impact record) into ``layout.extra`` for ``summarize``;
+- optionally ``SWEEP``: ``{panel title: [summary keys as a.b.c]}``, what ``tmps sweep``
+  plots against each swept parameter.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from types import ModuleType
 from tmps import config as config_mod
 from tmps.errors import ConfigError, SceneNotFound, TmpsError
 
-REPO_SCENES = Path(__file__).resolve().parent.parent / "scenes"
+REPO_SCENES = Path(__file__).resolve().parents[2] / "scenes"  # the repository's scenes/, beside tmps/
 
 
 def search_dirs() -> list[Path]:
