@@ -41,7 +41,19 @@ class Params:
     width_spacings: int = param(4, "", 1, 1000, doc="tank width in spacings when width = 0")
 
 
-DEFAULTS = {"output": {"interval": 0.02, "series_interval": 0.0025}}
+# The numerics that lead on the peer tank (docs/performance.md): a Courant number of 0.8, the
+# 2.1 d Laplacian, the solve stopped at an RMS compression of 1e-4, a surface particle needing
+# fewer than 0.8 of a full lattice's neighbours, the density term at gamma 0.1, and no viscous
+# term (water's nu = 1e-6 m^2/s moves a velocity by nu dt / d^2 ~ 1e-4 of its neighbours'
+# difference a step here, at Re ~ 1e5; the model resolves no boundary layer). Against the
+# global defaults, stepped in turn on 2 cores: front RMS error 9.2 % against 11.2 % (ci, 0.8x the
+# wall time), 10.3 % against 11.2 % (fine, 0.32x), 9.5 % against 11.6 % (wall, 0.49x), no
+# particle behind a wall. The resting tank and the gravel drops fail with them (hydrostatic ci:
+# bottom pressure -2.4 % against +0.7 %; class-1 settling 0.23 against 0.27 m/s): those scenes
+# keep the global defaults.
+FAST = {"numerics": {"courant": 0.8, "re_laplacian": 2.1, "cg_compression": 1e-4, "surface_count": 0.8,
+                     "relaxation": 0.1}, "fluid": {"viscosity": 0.0}}
+DEFAULTS = {**FAST, "output": {"interval": 0.02, "series_interval": 0.0025}}
 
 A = 0.05715
 PRESETS = {

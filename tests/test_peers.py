@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from tmps.bench import peers
+from tmps.bench.common import on_global_defaults
 from tmps.bench.rows import TRADEOFF_PEER
 from tmps.app import runner, scene
 from tmps.cli import _overrides, parser
@@ -50,6 +51,31 @@ def test_dfsph_scene_puts_the_water_where_tmps_does(tmp_path):
     assert s["tmps"]["low"] == pytest.approx(2 * d)
 
 
+def test_the_shared_peer_scene_is_run_as_its_file_says(tmp_path, monkeypatch):
+    # the bench runs ../shared/peers/dam_break_peer_dfsph.json with only its end time, the box
+    # model's full path and the measuring block set; its fluid block fills the peer case's
+    # 30 x 60 x 30 water particles, 10 mm apart, inside a box of tmps's tank length and height
+    sc = scene.load("dam_break")
+    cfg = sc.config("peer")
+    d = cfg.numerics.spacing
+    own = __import__("json").loads((peers.peers_dir() / peers.SHARED_SCENE).read_text())
+    s = peers.shared_scene(cfg, tmp_path)
+    assert s["Configuration"]["stopAt"] == cfg.run.t_end
+    s["Configuration"].pop("stopAt")
+    assert s["Configuration"] == own["Configuration"] and s["Materials"] == own["Materials"]
+    assert s["Configuration"]["boundaryHandlingMethod"] == 2 and s["Configuration"]["cflMethod"] == 0
+    body = s["RigidBodies"][0]
+    assert Path(body["geometryFile"]).is_file() and body["mapInvert"]
+    water = _splishsplash_block(s["FluidBlocks"][0], d)
+    assert len(water) == 54000
+    assert body["scale"][:2] == pytest.approx([cfg.scene.tank_length, cfg.scene.tank_height])
+    # the front, as tmps reads its own: below 1.5 d of the floor face (y = 0 there), plus d/2
+    assert s["tmps"]["low"] == pytest.approx(1.5 * d) and s["tmps"]["shift"] == pytest.approx(0.5 * d)
+    monkeypatch.setenv("TMPS_PEERS", str(tmp_path))
+    with pytest.raises(TmpsError, match="shared peer scene .* is not there; set TMPS_PEERS"):
+        peers.peers_dir()
+
+
 def test_dfsph_scene_rejects_a_bad_setting(tmp_path):
     cfg = scene.load("dam_break").config("peer")
     with pytest.raises(TmpsError, match=r"viscosity = -0.01 m\^2/s \(allowed >= 0\)"):
@@ -61,8 +87,8 @@ def test_dfsph_scene_rejects_a_bad_setting(tmp_path):
 @pytest.mark.parametrize("label", [r[0] for r in TRADEOFF_PEER])
 def test_child_args_give_the_rows_config(label):
     """A row run as a child ``tmps run`` gets the config the bench's in-process rows get."""
-    over = dict(TRADEOFF_PEER)[label]
     sc = scene.load("dam_break")
+    over = on_global_defaults(dict(TRADEOFF_PEER)[label], sc.module)
     args = parser().parse_args(runner.run_args("dam_break", "peer", "out", "cpu", over))
     assert sc.config("peer", _overrides(args)) == sc.config("peer", [over, {"output": {"vtu": False}}])
 

@@ -52,7 +52,7 @@ class Point:
     folder: Path
     particles: int = 0                             # at the start
     steps: int = 0                                 # t_end / dt_max: a lower bound
-    status: str = "pending"                        # pending | finished | failed | running
+    status: str = "queued"                         # queued | running | finished | failed
     message: str = ""
     summary: dict = field(default_factory=dict)
     wall_s: float = 0.0
@@ -271,12 +271,20 @@ def sweep(sc, preset: str, axes: list[Axis], out, zipped: bool = False, sets: li
     record = {"scene": sc.name, "scene_file": str(sc.path), "preset": preset, "sets": list(sets),
               "grid": {a.key: list(a.values) for a in axes}, "zip": zipped, "arch": arch, "command": " ".join(sys.argv)}
 
+    slots = [workers]  # the runs that can be under way at once: the cluster's worker threads, once known
+
     def save():
+        left = sum(p.status in ("queued", "running") for p in points)
+        for p in points:  # those left run in the order submitted: the first `slots` of them are under way
+            if p.status in ("queued", "running"):
+                p.status = "running" if sum(q.status == "running" for q in points) < min(slots[0], left) else "queued"
         record["points"] = [p.row() for p in points]
-        record["counts"] = {s: sum(p.status == s for p in points) for s in ("finished", "failed", "running", "pending")}
+        record["counts"] = {s: sum(p.status == s for p in points) for s in ("finished", "failed", "running", "queued")}
         write_json(out / "sweep.json", record)
 
     client, cluster, threads = open_client(workers, scheduler, slurm)
+    if scheduler:
+        slots[0] = max(1, sum(client.nthreads().values()))
     try:
         from dask.distributed import as_completed
 
@@ -285,7 +293,7 @@ def sweep(sc, preset: str, axes: list[Axis], out, zipped: bool = False, sets: li
             spec = {"scene": str(sc.path), "preset": preset, "sets": list(sets) + p.sets, "folder": str(p.folder),
                     "arch": arch, "threads": threads, "cwd": str(Path.cwd())}
             futures[client.submit(run_point, spec, key=f"tmps-sweep-{p.folder.name}", pure=False, retries=1)] = p
-            p.status = "running"
+            p.status = "queued"
         save()
         bar = _bar(len(points), progress)
         for fut in as_completed(futures):
@@ -298,7 +306,7 @@ def sweep(sc, preset: str, axes: list[Axis], out, zipped: bool = False, sets: li
             save()
             if bar is not None:
                 c = record["counts"]
-                bar.set_postfix(done=c["finished"], failed=c["failed"], running=c["running"])
+                bar.set_postfix(done=c["finished"], failed=c["failed"], running=c["running"], queued=c["queued"])
                 bar.update(1)
             if p.status == "failed":
                 log(f"tmps sweep: point {p.folder.name} failed: {p.message}")

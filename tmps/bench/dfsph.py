@@ -15,7 +15,7 @@ from tmps.app import scene
 from tmps.io.figures import figure, save_figure
 from tmps.app.runner import run_apart
 from tmps.bench import peers
-from tmps.bench.common import record, select, version
+from tmps.bench.common import on_global_defaults, record, select, version
 from tmps.bench.rows import DFSPH_ROWS, DFSPH_TMPS, PEERS, TRADEOFF_PEER
 from tmps.errors import TmpsError
 from tmps.io.atomic import write_json
@@ -45,6 +45,7 @@ def _dfsph_row(label: str, nu: float, dt_max: float, cfg, sc, work: Path) -> dic
     series = {"T": t * np.sqrt(2 * g / a), "Z": z / a, "outside": np.zeros(len(t), int)}  # the scene's own series
     return {"label": label, "solver": "dfsph", "steps": res["steps"], "wall_s": res["wall_s"],
             "stepping_s": res["stepping_s"], "t": res["t_end"], "vmax": res["vmax"], "own_log": res["own_log"],
+            "water": res.get("water"), "corner": res.get("corner"),
             "summary": sc.summarize(series, cfg, None)}
 
 
@@ -59,7 +60,8 @@ def bench_dfsph(args) -> None:
     sc = scene.load("dam_break")
     t_end = 0.05 if args.quick else None
     cfg = sc.config("peer", [{"run": {"t_end": t_end}}] if t_end else None)
-    ours = select(TRADEOFF_PEER, args.only or DFSPH_TMPS, "peer tradeoff")
+    ours = [(label, on_global_defaults(over, sc.module))
+            for label, over in select(TRADEOFF_PEER, args.only or DFSPH_TMPS, "peer tradeoff")]
     if t_end:
         ours = [(label, {**over, "run": {"t_end": t_end}}) for label, over in ours]
     turn = []  # ours and SPlisHSPlasH's alternating, so neither solver takes a stretch of the hour alone
@@ -81,9 +83,9 @@ def bench_dfsph(args) -> None:
              f"{version('pysplishsplash')}, {os.environ.get('OMP_NUM_THREADS', '2')} OpenMP threads), the rows taken "
              f"in turn, {args.repeat} rounds. Process wall: the child from start to exit (imports, scene build, "
              "compilation or kernel loading, every step); stepping: the steps after the first. SPlisHSPlasH's "
-             "scene: its DamBreakModel.json settings on the issue's tank, with Akinci boundary particles and the "
-             "step capped (its volume maps and 5 ms cap blew up at this radius; `tmps/bench/peers.py`). Its front is "
-             "scored as tmps's (the farthest water within 1.5 d of the floor, plus d/2, tmps's frame).", "",
+             "scene: the project's shared peer scene (`../shared/peers/dam_break_peer_dfsph.json`: volume-map walls, "
+             "a fixed 1 ms step, Standard viscosity 0.01 m^2/s; `tmps/bench/peers.py`). Both fronts are scored "
+             "alike: the farthest water within 1.5 d of the floor, plus d/2.", "",
              "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in res:
         if "failed" in r:

@@ -13,7 +13,7 @@ import taichi as ti
 from tmps import backend
 from tmps.app import scene
 from tmps.app.runner import land, next_time
-from tmps.bench.common import record, select
+from tmps.bench.common import on_global_defaults, record, select
 from tmps.bench.rows import INTERLEAVE_CHANNEL, INTERLEAVE_CHANNEL_T, TRADEOFF_PEER
 from tmps.errors import TmpsError
 from tmps.simulation import Simulation
@@ -92,6 +92,8 @@ def bench_interleave(args) -> None:
     channel = all(o.lstrip("=").lower().startswith("channel") for o in args.only)
     rows = select(INTERLEAVE_CHANNEL if channel else TRADEOFF_PEER, args.only,
                   "channel interleave" if channel else "peer tradeoff")
+    if not channel:
+        rows = [(label, on_global_defaults(over, scene.load("dam_break").module)) for label, over in rows]
     for label, over in rows:
         if over.get("numerics", {}).get("precision", "f64") != "f64":
             raise TmpsError(f"tmps bench interleave: row {label!r} runs in another precision, which needs a "

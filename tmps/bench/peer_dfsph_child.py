@@ -36,6 +36,9 @@ def main(scene_path: str, out_path: str) -> None:
         x = np.array(fm.getFieldBuffer("position"), copy=False).reshape(-1, 3)[:n]
         v = np.array(fm.getFieldBuffer("velocity"), copy=False).reshape(-1, 3)[:n]
         m = x[:, 1] < low  # y is up in SPlisHSPlasH
+        if not st["t"]:
+            st["corner"] = [float(x[:, k].min()) for k in range(3)]  # the frame check: tmps's d/2 off the faces
+            st["water"] = int(n)
         st["t"].append(t)
         st["front"].append(float(x[m, 0].max() + shift) if m.any() else 0.0)
         st["vmax"] = max(st["vmax"], float(np.sqrt((v * v).sum(axis=1).max())))
@@ -61,7 +64,8 @@ def main(scene_path: str, out_path: str) -> None:
     done = time.perf_counter()
     result = {"steps": st["steps"], "t_end": st["t"][-1] if st["t"] else 0.0, "process_s": done - t0,
               "init_s": (st["first"] or done) - t0, "stepping_s": (st["last"] or done) - (st["first"] or done),
-              "series": {"t": st["t"], "front": st["front"]}, "vmax": st["vmax"]}
+              "series": {"t": st["t"], "front": st["front"]}, "vmax": st["vmax"],
+              "corner": st.get("corner"), "water": st.get("water", 0)}
     with open(out_path + ".tmp", "w") as f:
         json.dump(result, f)
     os.replace(out_path + ".tmp", out_path)

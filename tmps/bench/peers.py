@@ -5,21 +5,22 @@ hour (the issue's 40.7 simulated s per wall hour was measured in another). It ne
 Python build, ``pip install pysplishsplash`` (the ``peers`` extra; MIT licence), which tmps does
 not otherwise use.
 
-The scene is SPlisHSPlasH's own dam break (``data/Scenes/DamBreakModel.json`` of its wheel:
-DFSPH, the "Standard" viscosity at nu = 0.01 m^2/s, the CFL step at factor 1, the density solve
-to 0.05 % and the divergence solve to 0.1 %) with the issue's geometry (:func:`dfsph_scene`). Two
-changes, each because the scene's own setting blew up at the peer's particle radius, 5 mm
-(SPlisHSPlasH 2.19.0 from PyPI, 0.03-0.05 s runs): its volume-map boundaries
-(Bender et al. 2019, maps of 80 x 40 x 16 and 96 x 56 x 32 cells) and its 5 ms step cap both took
-the median water speed to 10-17 m/s by t = 0.03 s and the mean step to 0.23-0.25 ms; with
-Akinci et al. (2012) boundary particles and the step capped at 1 or 2 ms it runs through, the
-fastest speed under 4 m/s.
+The scene is the project's shared peer scene, ``../shared/peers/dam_break_peer_dfsph.json``
+(:func:`shared_scene`; ``TMPS_PEERS`` names another folder): DFSPH with volume-map walls around
+the tank box, a fixed 1 ms step, the "Standard" viscosity at nu = 0.01 m^2/s, the density solve
+to 0.05 % and the divergence solve to 0.1 %, 30 x 60 x 30 water particles at 10 mm. It is run as
+the file says; only its end time and output folder are set, and a ``tmps`` block tells the child
+what to measure.
 
-Frames: SPlisHSPlasH has y up and its boundary particles on the box's faces, where tmps's first
-wall layer lies d/2 outside its tank's faces (``geometry.tank``). The box is therefore the tank
-grown by d/2 on every side, and a position in it is tmps's plus d/2 on each axis; the fluid block,
-SPlisHSPlasH's lattice from ``start + d`` to ``end - d`` at spacing d, then holds the same
-30 x 60 x 30 particles at the same places as tmps's column.
+Frames: the shared scene has y up, the box's faces at 0 and the tank's size, the water half a
+spacing off the faces: tmps's frame with y and z swapped. tmps's front is the farthest water
+particle within 1.5 d of the floor, plus d/2 (``scenes/dam_break.py``, ``front``); the child
+measures the same.
+
+:func:`dfsph_scene` is the scene the bench ran before the shared one existed (SPlisHSPlasH's
+DamBreakModel.json settings with Akinci boundary particles, which score worse: 22.5 % front
+error against the shared scene's 8.8 % in the speed issue); ``tmps bench dfsph --only`` can
+still name its rows.
 """
 
 import importlib.util
@@ -97,6 +98,37 @@ def dfsph_scene(cfg, viscosity: float, dt_max: float, box_obj: Path, output_dir:
                      "output_dir": str(output_dir)}}
 
 
+#: the shared peer scene's file, in the project's shared folder beside the repository
+SHARED_SCENE = "dam_break_peer_dfsph.json"
+
+
+def peers_dir() -> Path:
+    """``TMPS_PEERS``, or ``../shared/peers`` beside the repository; a clear error when it is absent."""
+    env = os.environ.get("TMPS_PEERS")
+    root = Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "peers"
+    if not (root / SHARED_SCENE).is_file():
+        raise TmpsError(f"tmps bench dfsph: the shared peer scene {root / SHARED_SCENE} is not there; "
+                        "set TMPS_PEERS to the folder holding dam_break_peer_dfsph.json and UnitBox.obj")
+    return root
+
+
+def shared_scene(cfg, output_dir: Path) -> dict:
+    """The shared peer scene as its file has it, run to ``cfg.run.t_end`` with the box's model given
+    by its full path, and the ``tmps`` block of what to measure (the front in tmps's frame)."""
+    root = peers_dir()
+    scene = json.loads((root / SHARED_SCENE).read_text())
+    d = 2 * scene["Configuration"]["particleRadius"]
+    if abs(d - cfg.numerics.spacing) > 1e-12:
+        raise TmpsError(f"tmps bench dfsph: the shared scene's spacing {d} m differs from the peer preset's "
+                        f"{cfg.numerics.spacing} m")
+    scene["Configuration"]["stopAt"] = cfg.run.t_end
+    for body in scene["RigidBodies"]:
+        body["geometryFile"] = str(root / body["geometryFile"])
+    scene["tmps"] = {"series_interval": cfg.output.series_interval, "low": 1.5 * d, "shift": 0.5 * d,
+                     "output_dir": str(output_dir)}
+    return scene
+
+
 def box_model(site: Path) -> Path:
     """The unit cube the wheel ships (``bin/data/models/UnitBox.obj`` beside its interpreter)."""
     for root in (Path(sys.prefix) / "bin", site.parents[2] / "bin"):  # venv/lib/pythonX.Y/site-packages
@@ -107,13 +139,17 @@ def box_model(site: Path) -> Path:
                     f"beside {sys.executable}; reinstall it in this environment")
 
 
-def run_dfsph(cfg, viscosity: float, dt_max: float, work: Path) -> dict:
-    """One SPlisHSPlasH run of the peer tank in a child process: its result (steps, wall times, the
-    front series in tmps's frame) and the whole child's wall time, ``wall_s``."""
+def run_dfsph(cfg, viscosity: float | None, dt_max: float | None, work: Path) -> dict:
+    """One SPlisHSPlasH run of the peer tank in a child process: the shared scene (``viscosity``
+    None) or :func:`dfsph_scene`'s at ``viscosity`` and ``dt_max``. Its result (steps, wall times,
+    the front series in tmps's frame, the water's lowest corner at the start) and the whole
+    child's wall time, ``wall_s``."""
     site = find_wheel()
     work.mkdir(parents=True, exist_ok=True)
     scene_path, out = work / "scene.json", work / "result.json"
-    scene_path.write_text(json.dumps(dfsph_scene(cfg, viscosity, dt_max, box_model(site), work / "out")))
+    scene = (shared_scene(cfg, work / "out") if viscosity is None
+             else dfsph_scene(cfg, viscosity, dt_max, box_model(site), work / "out"))
+    scene_path.write_text(json.dumps(scene))
     child = Path(__file__).with_name("peer_dfsph_child.py")
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, str(child), str(scene_path), str(out)], env=child_env(site),

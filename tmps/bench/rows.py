@@ -96,7 +96,7 @@ PEERS = [("SPlisHSPlasH DFSPH", 40.7, (0.08, 0.10)), ("SPH_Taichi DFSPH", 8.2, N
 
 
 #: (label, numerics overrides) of the dam-break sweep of ``tmps bench tradeoff`` (a/d = 12 unless given)
-TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {}),
+TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (global defaults)", {}),
                       ("a/d 20", {"spacing": A_DAM / 20}), ("a/d 12, cg_tol 1e-5", {"cg_tol": 1e-5}),
                       ("a/d 12, cg_tol 1e-4", {"cg_tol": 1e-4}), ("a/d 12, cg_tol 1e-3", {"cg_tol": 1e-3}),
                       ("a/d 12, cg_tol 1e-2", {"cg_tol": 1e-2}),
@@ -109,7 +109,8 @@ TRADEOFF_DAM_BREAK = [("a/d 8", {"spacing": A_DAM / 8}), ("a/d 12 (defaults)", {
                       ("a/d 12, textbook alpha 1e-8 on the diagonal", _TEXTBOOK)]
 
 
-#: (label, overrides by section) of the peer tank in ``tmps bench tradeoff``: at the peer case's own
+#: (label, overrides by section) of the peer tank in ``tmps bench tradeoff``, each read against the
+#: global defaults (:func:`tmps.bench.common.on_global_defaults`; None: the scene's own defaults): at the peer case's own
 #: spacing (10 mm, 54,000 water particles) the defaults, each setting that buys speed, and the
 #: faster sets that combine them; then coarser spacings, so that the plot also compares at equal error
 _QUICKER = {"courant": 0.4, "cg_tol": 1e-3}  # the accuracy-keeping speed-ups
@@ -119,7 +120,8 @@ _FAST = {"numerics": {"courant": 0.4, "cg_tol": 1e-4, "re_laplacian": 2.1,
                       "relaxation": 0.2}, "fluid": {"viscosity": 0.0}}
 
 
-TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
+TRADEOFF_PEER = [("d 10 mm (the dam break's defaults: the fast set)", None),
+                 ("d 10 mm (global defaults)", {}),
                  ("d 10 mm, cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}}),
                  ("d 10 mm, cg_compression 1e-5", {"numerics": {"cg_compression": 1e-5}}),
                  ("d 10 mm, f32", {"numerics": {"precision": "f32"}}),
@@ -231,14 +233,14 @@ TRADEOFF_PEER = [("d 10 mm (defaults)", {}),
                  # that row stops at t = 0.173 s on holes in the water (docs/performance.md, "Holes in the water")
                  ("d 10 mm, textbook alpha 1e-8, lean at courant 0.6, cg_compression 1e-4, surface_count 0.8",
                   {"numerics": {**_LEAN_DFSPH_STOP, **_TEXTBOOK, "courant": 0.6, "surface_count": 0.8}}),
-                 ("d 15 mm (defaults)", {"numerics": {"spacing": 0.015}}),
+                 ("d 15 mm (global defaults)", {"numerics": {"spacing": 0.015}}),
                  ("d 15 mm, courant 0.4, cg_tol 1e-3", {"numerics": {"spacing": 0.015, **_QUICKER}}),
                  ("d 15 mm, lean", {"numerics": {"spacing": 0.015, **_LEAN}}),
-                 ("d 20 mm (defaults)", {"numerics": {"spacing": 0.02}}),
+                 ("d 20 mm (global defaults)", {"numerics": {"spacing": 0.02}}),
                  ("d 20 mm, courant 0.4, cg_tol 1e-3", {"numerics": {"spacing": 0.02, **_QUICKER}}),
                  ("d 20 mm, lean", {"numerics": {"spacing": 0.02, **_LEAN}}),
                  ("d 20 mm, lean at cg_compression 1e-4", {"numerics": {"spacing": 0.02, **_LEAN_DFSPH_STOP}}),
-                 ("d 25 mm (defaults)", {"numerics": {"spacing": 0.025}})]
+                 ("d 25 mm (global defaults)", {"numerics": {"spacing": 0.025}})]
 
 
 #: the peer case's spacing and water particles (the speed issue's): rows at other spacings are drawn apart
@@ -267,11 +269,12 @@ INTERLEAVE_CHANNEL_T = {"ci": 0.5, "paper": 0.02}
 
 
 #: SPlisHSPlasH's rows of ``tmps bench dfsph`` (:mod:`tmps.bench.peers`): (label, viscosity m^2/s, step cap s)
-DFSPH_ROWS = [("SPlisHSPlasH DFSPH, its dam break's settings, dt <= 1 ms", 0.01, 1e-3),
-              ("SPlisHSPlasH DFSPH, its dam break's settings, dt <= 2 ms", 0.01, 2e-3)]
+DFSPH_ROWS = [("SPlisHSPlasH DFSPH, the shared peer scene (volume maps, dt 1 ms, nu 0.01)", None, None)]
+#: the scene the bench ran before the shared one: DamBreakModel.json's settings, Akinci boundary particles
+DFSPH_AKINCI = [("SPlisHSPlasH DFSPH, its dam break's settings, Akinci walls, dt <= 1 ms", 0.01, 1e-3)]
 
 
-#: the tmps rows run beside them unless ``--only`` names others: the fastest 10 mm setting inviscid,
-#: and at the viscosity scan's best
-DFSPH_TMPS = ["=d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), surface_count 0.8, gamma 0.1",
+#: the tmps rows run beside them unless ``--only`` names others: the dam break at its own defaults
+#: (the fast set, inviscid), at the global defaults, and the fast set at the viscosity scan's best
+DFSPH_TMPS = ["=d 10 mm (the dam break's defaults: the fast set)", "=d 10 mm (global defaults)",
               "nu 1e-3 (the viscosity scan's best)"]

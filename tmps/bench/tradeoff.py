@@ -12,7 +12,7 @@ from pathlib import Path
 from tmps import backend
 from tmps.app import runner, scene
 from tmps.io.figures import figure, save_figure
-from tmps.bench.common import record, select
+from tmps.bench.common import on_global_defaults, record, select
 from tmps.bench.rows import PEER_SPACING, PEER_WATER, PEERS, TRADEOFF_DAM_BREAK, TRADEOFF_PEER
 from tmps.errors import TmpsError
 from tmps.io.atomic import write_json
@@ -91,7 +91,7 @@ def plot_tradeoff(rows_db, rows_peer, path) -> None:
     fig = figure(figsize=(13, 6.2))
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     ok = [r for r in rows_peer if "err" in r]
-    defaults = [r for r in ok if "(defaults)" in r["label"]]
+    defaults = [r for r in ok if "defaults" in r["label"]]
     own = [r for r in ok if math.isclose(r["spacing"], PEER_SPACING)]
     named = {id(r): r for r in pareto(ok, rate) + pareto(own, rate) + defaults}
     shown = [rate(r) for r in ok] + [p[1] for p in PEERS]
@@ -171,9 +171,10 @@ def bench_tradeoff(args) -> None:
     peer_rows = [r for _, tag, r in keep if tag == "peer"]
     backend.init(args.arch, "f64")
     sc = scene.load("dam_break")
-    db = [_tradeoff_row(sc, "ci", label, {"numerics": num}, args.arch)
+    db = [_tradeoff_row(sc, "ci", label, on_global_defaults({"numerics": num}, sc.module), args.arch)
           for label, num in (db_rows[:2] if args.quick else db_rows)]
-    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, over, args.arch) for label, over in peer_rows]
+    peer = [] if args.quick else [_tradeoff_row(sc, "peer", label, on_global_defaults(over, sc.module), args.arch)
+                                  for label, over in peer_rows]
     # a partial sweep must not overwrite the full sweep's plot in docs/
     out = Path(args.plot or ("runs/bench/speed_vs_error.png" if args.only else "docs/speed_vs_error.png"))
     write_json(out.with_suffix(".json"), {"dam_break": db, "peer": peer, "peers": PEERS})
