@@ -144,6 +144,41 @@ def test_a_resumed_channel_run_repeats_the_uninterrupted_one(ci_run, tmp_path):
 
 
 @pytest.mark.slow
+def test_a_channel_run_killed_while_writing_a_checkpoint_resumes_to_the_same_bits(ci_run, tmp_path):
+    """The fixture's run again in a child process, SIGKILLed while it writes its last checkpoint
+    (t = 0.2 s; TMPS_FAULT_KILL_AT: after the temporary file, before the rename): the newest
+    checkpoint left is one interval (0.04 s) older, and --resume from it ends in the fixture's
+    final state, gravel, bed and hop records, bit for bit."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    out, info, cfg = ci_run
+    last = ckpt.latest(out).name
+    run = tmp_path / "killed"
+    sets = ["run.t_end=0.2", "scene.spin_up=0.05", "output.interval=0.1", "output.series_interval=0.005",
+            "checkpoint.interval=0.04", "checkpoint.keep=3"]
+    cmd = [sys.executable, "-m", "tmps", "run", "channel", "--preset", "ci", "--out", str(run), "--no-progress"]
+    cmd += [a for s in sets for a in ("--set", s)]
+    r = subprocess.run(cmd, env=dict(os.environ, TMPS_FAULT_KILL_AT=last), capture_output=True, text=True)
+    assert r.returncode == -signal.SIGKILL, r.stderr[-1500:]
+    kept = ckpt.load(ckpt.latest(run))["meta"]["t"]
+    assert 0.2 - 0.04 - 1e-3 <= kept < 0.2 - 1e-9  # lost: less than one checkpoint interval
+    r = subprocess.run([sys.executable, "-m", "tmps", "run", "--resume", str(run), "--no-progress"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-1500:]
+    a, b = ckpt.load(ckpt.latest(out)), ckpt.load(ckpt.latest(run))
+    assert a["meta"]["step"] == b["meta"]["step"] and a["meta"]["bodies"]["used"] == b["meta"]["bodies"]["used"] > 0
+    for part in ("bodies", "bed", "saltation"):
+        for k in a[part]:
+            assert np.array_equal(a[part][k], b[part][k]), f"{part} {k}"
+    for k in ckpt.ARRAYS:
+        assert np.array_equal(a[k], b[k]), k
+    assert not list(run.rglob("*.tmp"))  # the killed write's temporary file is gone
+
+
+@pytest.mark.slow
 def test_report_makes_every_figure(ci_run):
     out, info, cfg = ci_run
     for name in ("report.md", "flow.png", "saltation.png", "bed_plan.png", "bed_section.png", "bed_classes.png",

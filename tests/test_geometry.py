@@ -103,7 +103,7 @@ def test_a_tank_side_of_a_fraction_of_spacings_is_refused_naming_the_sizes_that_
     geometry.tank((3.2, 0.4, 1.01), 0.04)  # an open top may stand at any height
 
 
-@pytest.mark.parametrize("case", ["nan_position", "zero_normal", "duplicate"])
+@pytest.mark.parametrize("case", ["nan_position", "zero_normal", "duplicate", "dummy_face"])
 def test_layout_checks_name_the_first_offender(case):
     # each broken layout is refused before any allocation with one message naming the particle
     from tmps.boundaries.checks import check_layout
@@ -123,10 +123,31 @@ def test_layout_checks_name_the_first_offender(case):
         x = np.vstack([x, x[-1:] + [0.001, 0, 0]])
         kind, normal = np.append(kind, kind[-1]), np.vstack([normal, normal[-1:]])
         want = "are 0.05 d apart, under 0.5 d"
+    elif case == "dummy_face":  # the far x wall without its wall layer: two dummy layers alone
+        keep = ~((kind == Kind.WALL) & (x[:, 0] > 0.2))
+        x, kind, normal = x[keep], kind[keep], normal[keep]
+        want = r"dummy particle \d+ at \[0\.2[23].* has no wall particle within 3 d"
     with pytest.raises(ConfigError, match=want):
         check_layout(x, kind, normal, d)
     if case == "duplicate":
         check_layout(x[:-1], kind[:-1], normal[:-1], d)  # the layout without it passes
+
+
+def test_unbacked_dummy_search_agrees_with_brute_force():
+    # a dummy is backed when a wall particle's lattice cell is within 3 cells of its own on every axis
+    from tmps.boundaries.checks import BACKED_REACH, unbacked_dummy
+    from tmps.state import Kind
+
+    rng = np.random.default_rng(7)
+    d = 0.1
+    for trial in range(30):
+        x = rng.random((150, 3)) * 2.0
+        kind = np.where(rng.random(150) < 0.15, Kind.WALL, Kind.DUMMY)
+        cell = np.floor((x - x.min(axis=0)) / d).astype(int)
+        near = (np.abs(cell[:, None] - cell[None]).max(axis=-1) <= BACKED_REACH) & (kind[None] == Kind.WALL)
+        bare = (kind == Kind.DUMMY) & ~near.any(axis=1)
+        got = unbacked_dummy(x, kind, d)
+        assert got == (int(np.argmax(bare)) if bare.any() else None), trial
 
 
 def test_closest_pair_search_agrees_with_brute_force():

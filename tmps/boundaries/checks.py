@@ -7,6 +7,9 @@
   half-carved obstacle shows up here; a gravel overlapping them is named when the bodies are
   added). Dummies, which only fill the number density, may crowd where a curved bed's columns
   fan out;
+- every dummy particle within ``BACKED_REACH`` lattice cells of a wall particle: a face built of
+  dummy layers alone (a builder's rounding that lost the wall layer) leaves the water no wall
+  to press on, so its pressure leaks through (:func:`unbacked_dummy`);
 - every particle inside the domain box (checked by :class:`tmps.simulation.Simulation`).
 
 And the memory preflight (:func:`check_memory`): a lattice about to be built
@@ -26,6 +29,13 @@ from tmps.state import Kind
 
 #: two particles closer than this many spacings are refused
 MIN_GAP = 0.5
+
+#: a dummy particle needs a wall particle within this many lattice cells on each axis: the
+#: outermost of a wall's two dummy layers is 2 cells behind it, in a corner on all three axes
+BACKED_REACH = 3
+
+#: the unbacked-dummy check is left out where its grid of cells would be larger than this
+BACKED_GRID_MAX = 2e8
 
 #: resident bytes per particle at the default numerics (measured: the dam break's fine and peer
 #: presets, 51,288 and 166,986 particles, 483 and 1,152 MB resident: 5.8 kB a particle) and the
@@ -78,6 +88,11 @@ def check_layout(x: np.ndarray, kind: np.ndarray, normal: np.ndarray | None, d: 
             what = "wall" if kind[k] == Kind.WALL else "dummy"
             raise ConfigError(f"scene: {what} particle {k} at {x[k].tolist()} has normal {normal[k].tolist()} "
                               f"(length {length[k]:.3g}); every wall and dummy particle needs a unit normal")
+    k = unbacked_dummy(x, np.asarray(kind), d)
+    if k is not None:
+        raise ConfigError(f"scene: dummy particle {k} at {np.round(x[k], 6).tolist()} has no wall particle within "
+                          f"{BACKED_REACH} d: a wall face of dummy layers only (is the wall's size a whole number of "
+                          "spacings?)")
     live = np.nonzero(np.asarray(kind) != Kind.DUMMY)[0]
     if len(live) < 2:
         return
@@ -87,6 +102,31 @@ def check_layout(x: np.ndarray, kind: np.ndarray, normal: np.ndarray | None, d: 
         raise ConfigError(f"scene: particles {i} at {np.round(x[i], 6).tolist()} and {j} at "
                           f"{np.round(x[j], 6).tolist()} are {r / d:.3g} d apart, under {MIN_GAP} d "
                           "(a duplicate, or water not carved where an obstacle is)")
+
+
+def unbacked_dummy(x: np.ndarray, kind: np.ndarray, d: float) -> int | None:
+    """The first dummy particle with no wall particle within ``BACKED_REACH`` cells of side d on
+    each axis, or None: the wall particles' cells, dilated by the reach along each axis, must
+    cover every dummy's cell."""
+    dummy, wall = kind == Kind.DUMMY, kind == Kind.WALL
+    if not dummy.any():
+        return None
+    if not wall.any():
+        return int(np.argmax(dummy))
+    lo = x.min(axis=0)
+    cell = np.floor((x - lo) / d).astype(np.int64) + BACKED_REACH
+    dims = cell.max(axis=0) + BACKED_REACH + 1
+    if float(np.prod(dims.astype(float))) > BACKED_GRID_MAX:
+        return None
+    occ = np.zeros(tuple(dims), bool)
+    occ[tuple(cell[wall].T)] = True
+    for axis in range(3):
+        pad = [(0, 0)] * 3
+        pad[axis] = (BACKED_REACH, BACKED_REACH)
+        window = np.lib.stride_tricks.sliding_window_view(np.pad(occ, pad), 2 * BACKED_REACH + 1, axis=axis)
+        occ = window.any(axis=-1)
+    bare = dummy & ~occ[tuple(cell.T)]
+    return int(np.argmax(bare)) if bare.any() else None
 
 
 def closest_pair_below(x: np.ndarray, r: float):
