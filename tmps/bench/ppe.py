@@ -8,7 +8,7 @@ from pathlib import Path
 
 from tmps import backend
 from tmps.app import runner, scene
-from tmps.bench.common import record, select
+from tmps.bench.common import on_global_defaults, record, select
 from tmps.bench.rows import PPE_VARIANTS
 from tmps.errors import TmpsError
 from tmps.io.output import read_series
@@ -28,7 +28,7 @@ def bench_ppe(args) -> None:
     for label, num in variants:
         row = [label]
         for sc in (db, hs):
-            cfg = sc.config("ci", [{"numerics": num, "output": {"vtu": False}}])
+            cfg = sc.config("ci", [on_global_defaults({"numerics": num}, sc.module), {"output": {"vtu": False}}])
             with tempfile.TemporaryDirectory() as tmp:
                 try:
                     info = runner.run(sc, cfg, tmp, progress=False)

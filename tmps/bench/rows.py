@@ -278,3 +278,19 @@ DFSPH_AKINCI = [("SPlisHSPlasH DFSPH, its dam break's settings, Akinci walls, dt
 #: (the fast set, inviscid), at the global defaults, and the fast set at the viscosity scan's best
 DFSPH_TMPS = ["=d 10 mm (the dam break's defaults: the fast set)", "=d 10 mm (global defaults)",
               "nu 1e-3 (the viscosity scan's best)"]
+
+
+#: (label, overrides by section) of ``tmps bench pressure``: the resting tank's instantaneous
+#: pressure under the switches tmps has, each read against the global defaults
+PRESSURE_ROWS = [("global defaults", {}),
+                 ("CG tolerance 1e-8", {"numerics": {"cg_tol": 1e-8}}),
+                 ("alpha 1e-7 (rate form, c = 100 m/s)", {"numerics": {"compressibility": 1e-7}}),
+                 ("alpha 1e-5 (rate form, c = 10 m/s)", {"numerics": {"compressibility": 1e-5}}),
+                 ("gamma 0.1", {"numerics": {"relaxation": 0.1}}),
+                 ("re_lap 2.1", {"numerics": {"re_laplacian": 2.1}}),
+                 ("plain gradient (no p_min)", {"numerics": {"gradient": "plain"}}),
+                 ("number-density source, gamma 1 (Koshizuka & Oka)",
+                  {"numerics": {"source": "density", "relaxation": 1.0}}),
+                 ("the dam break's fast set", {"numerics": {"courant": 0.8, "re_laplacian": 2.1, "cg_compression": 1e-4,
+                                                            "surface_count": 0.8, "relaxation": 0.1},
+                                               "fluid": {"viscosity": 0.0}})]

@@ -1,0 +1,84 @@
+"""``tmps bench pressure``: the resting tank's instantaneous pressure, setting by setting.
+
+The measure of the pressure issue, on ``hydrostatic --preset ci`` (d = 1 cm, 16 x 8 x 8 water
+particles, 1.5 s): from t = 0.5 s on, every 0.01 s of simulated time, the water deeper than 3
+spacings below the initial surface H, each particle's error e_i = p_i / (rho g (H - z_i)) - 1.
+Per frame f: the tank's mean error m_f and the scatter s_f = RMS_i (e_i - m_f). Reported: the
+time mean of m_f, its RMS over the frames and its worst |m_f| (the whole tank's swing), the RMS
+of s_f (the particle-to-particle noise), and the wall time a step (the rows stepped one after
+another in this process). No averaging of the pressure itself: each frame is one instant.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tmps import backend
+from tmps.app import scene
+from tmps.bench.common import on_global_defaults, record, select
+from tmps.bench.rows import PRESSURE_ROWS
+from tmps.errors import TmpsError
+from tmps.simulation import Simulation
+from tmps.state import Kind
+
+#: the issue's sampling: from this time, every this often, this deep (in spacings)
+FROM_T, EVERY, DEEP = 0.5, 0.01, 3.0
+
+
+def noise(sc, over: dict, t_end: float) -> dict:
+    """The module docstring's figures for one setting of the resting tank."""
+    cfg = sc.config("ci", [over, {"run": {"t_end": t_end}}])
+    d, H = cfg.numerics.spacing, cfg.scene.depth
+    rho, g = cfg.fluid.density, float(np.linalg.norm(cfg.physics.gravity))
+    means, scatter, steps, wall = [], [], 0, 0.0
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        sim.advance()  # the first step compiles: left out of the step's cost
+        due = FROM_T
+        while sim.t < t_end - 1e-9:
+            t0 = time.perf_counter()
+            sim.advance()
+            wall += time.perf_counter() - t0
+            steps += 1
+            if sim.t >= due - 1e-9:
+                due += EVERY
+                a = sim.particles.to_numpy(("x", "p", "kind"))
+                h = H - a["x"][:, 2]
+                deep = (a["kind"] == Kind.FLUID) & (h > DEEP * d)
+                e = a["p"][deep] / (rho * g * h[deep]) - 1.0
+                means.append(float(e.mean()))
+                scatter.append(float(np.sqrt(np.mean((e - e.mean()) ** 2))))
+    m = np.array(means)
+    return {"frames": len(m), "time_mean": float(m.mean()), "tank_rms": float(np.sqrt(np.mean(m ** 2))),
+            "tank_worst": float(np.abs(m).max()), "scatter_rms": float(np.sqrt(np.mean(np.square(scatter)))),
+            "step_ms": 1e3 * wall / max(steps, 1), "steps": steps}
+
+
+def bench_pressure(args) -> None:
+    rows = select(PRESSURE_ROWS, args.only, "pressure")  # before ti.init
+    rows = rows[:2] if args.quick else rows
+    t_end = 0.8 if args.quick else 1.5
+    backend.init(args.arch, "f64")
+    sc = scene.load("hydrostatic")
+    lines = [f"Resting tank `hydrostatic --preset ci` (d = 1 cm, 1,024 water particles) to {t_end} s, f64: from "
+             f"t = {FROM_T} s every {EVERY} s, the water deeper than {DEEP:g} d below the initial surface, "
+             "e_i = p_i / (rho g h_i) - 1 (`tmps/bench/pressure.py`). The issue's targets: time mean within 1 %, "
+             "tank-mean RMS at most 2 % and worst at most 5 %, scatter at most 3 %, a step at most 1.2x the "
+             "defaults'.", "",
+             "| setting | time mean | tank-mean RMS | tank-mean worst | scatter RMS | step (ms) | cost vs first row |",
+             "|---|---|---|---|---|---|---|"]
+    first = None
+    results = []
+    for label, over in rows:
+        try:
+            r = noise(sc, on_global_defaults(over, sc.module), t_end)
+        except TmpsError as err:
+            lines.append(f"| {label} | failed: {str(err).splitlines()[0][:80].replace('|', '/')} ||||||")
+            continue
+        first = first or r["step_ms"]
+        results.append({"label": label, **r})
+        lines.append(f"| {label} | {100 * r['time_mean']:+.2f} % | {100 * r['tank_rms']:.2f} % | "
+                     f"{100 * r['tank_worst']:.2f} % | {100 * r['scatter_rms']:.2f} % | {r['step_ms']:.2f} | "
+                     f"{r['step_ms'] / first:.2f}x |")
+    record(args, "pressure", "The resting tank's instantaneous pressure: mean, swing and scatter", lines)
