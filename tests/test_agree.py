@@ -46,7 +46,7 @@ def test_simulations_stepped_in_turn_reach_the_states_they_reach_alone():
     from tmps.app import scene
 
     sc = scene.load("dam_break")
-    rows = [("defaults", {}), ("re_lap 2.1", {"numerics": {"re_laplacian": 2.1}})]
+    rows = [("defaults", {}), ("gamma 0.2", {"numerics": {"relaxation": 0.2}})]
     together = interleave(sc, "ci", rows, 0.02)
     for row, alone in zip(together, (interleave(sc, "ci", [r], 0.02)[0] for r in rows)):
         assert "failed" not in row and row["steps"] == alone["steps"] > 10

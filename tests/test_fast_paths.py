@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tmps.app import scene
+from tmps.bench.common import on_global_defaults
 from tmps.simulation import Simulation
 from tmps.state import Kind
 
@@ -14,7 +15,10 @@ def _run_dam_break(steps: int, always_rebuild: bool = False, **numerics):
     """The ci dam break after ``steps`` steps, by id; ``always_rebuild``: the neighbour list built
     afresh at every check instead of when a particle moved skin/2."""
     sc = scene.load("dam_break")
-    cfg = sc.config("ci", [{"numerics": numerics}])
+    # the global defaults' solve (converged to 1e-6): the bounds below are a tenth of it. The dam
+    # break's own stop at an RMS compression of 1e-4 ends the solve at an iteration that the
+    # round-off of the compared paths can move, and then the two differ by that iteration
+    cfg = sc.config("ci", [on_global_defaults({"numerics": numerics}, sc.module)])
     with Simulation(cfg, sc.build(cfg)) as sim:
         if always_rebuild:
             sim.refresh_neighbors = lambda force=False, near_reach=None: Simulation.refresh_neighbors(sim, force=True)

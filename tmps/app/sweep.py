@@ -291,7 +291,8 @@ def sweep(sc, preset: str, axes: list[Axis], out, zipped: bool = False, sets: li
         futures = {}
         for p in points:
             spec = {"scene": str(sc.path), "preset": preset, "sets": list(sets) + p.sets, "folder": str(p.folder),
-                    "arch": arch, "threads": threads, "cwd": str(Path.cwd())}
+                    "arch": arch, "threads": threads, "cwd": str(Path.cwd()),
+                    "gpu_per_worker": cluster is not None and slurm is None}  # local workers: one GPU each
             futures[client.submit(run_point, spec, key=f"tmps-sweep-{p.folder.name}", pure=False, retries=1)] = p
             p.status = "queued"
         save()
