@@ -221,6 +221,32 @@ def test_viscous_wall_conditions_against_brute_force(wall):
         obj.destroy()
 
 
+def test_corrected_gradient_is_exact_for_a_linear_field_off_the_lattice():
+    # jittered by up to 0.2 d, the plain sum misses a linear field's gradient by percents (the
+    # row's second moment is no longer n0/3 I); Khayyer & Gotoh's corrective matrix restores it
+    # to round-off wherever a particle's whole re sphere is filled (f64: 1e-9 of |a|)
+    re, d, m = 2.1, 0.01, 11
+    rng = np.random.default_rng(3)
+    base = lattice_block(m, d)
+    x = base + rng.uniform(-0.2 * d, 0.2 * d, base.shape)
+    a = np.array([3.0, -2.0, 0.5])
+    p, grid, nl = _rows(x, re, d, p=1000.0 * (x @ a) + 5000.0)
+    n0, _ = lattice_reference(re)
+    inside = np.all(np.abs(base) < (m - 1) / 2 * d - (re + 0.2) * d, axis=1)
+    ids = p.to_numpy(("id",))["id"]
+    err = {}
+    for form in ("plain", "corrected"):
+        ops.pressure_gradient(p.n, p.dyn, p.info, nl.rows, re * d, n0, ops.GRADIENT_FORMS[form], p.acc, 0.0)
+        g = np.empty((len(x), 3))
+        g[ids] = p.acc.to_numpy()[: p.n]
+        err[form] = np.abs(g[inside] - 1000.0 * a).max() / (1000.0 * np.abs(a).max())
+    assert inside.sum() > 0
+    assert err["plain"] > 1e-2  # the uncorrected sum's error off the lattice: percents
+    assert err["corrected"] < 1e-9
+    for obj in (nl, grid, p):
+        obj.destroy()
+
+
 @pytest.mark.parametrize("floor", [0.0, 0.7])
 @pytest.mark.parametrize("form", _choices(Numerics, "gradient"))
 def test_pressure_gradient_matches_brute_force_off_lattice(form, floor):
@@ -250,12 +276,18 @@ def test_pressure_gradient_matches_brute_force_off_lattice(form, floor):
         assert capped.sum() >= 20  # the cap's branch is exercised (66 ordered pairs under 0.7 d here)
     rh = np.maximum(dist, floor * d)
     w = np.where(near, re * d / rh - 1.0, 0.0)
-    if form == "pmin":
+    if form.startswith("pmin"):
         pref = np.minimum(pres, np.where(near, pres[None, :], np.inf).min(1))
     else:
         pref = pres
     q = r * (w / (rh * dist))[:, :, None]
     want = 3.0 / n0 * np.einsum("ij,ijk->ik", pres[None, :] - pref[:, None], q)
+    if form.endswith("corrected"):  # the corrective matrix, of the unfloored kernel, where it is applied
+        w_raw = np.where(near, re * d / dist - 1.0, 0.0)
+        mom = 3.0 / n0 * np.einsum("ij,ijk,ijl->ikl", w_raw / dist**2, r, r)
+        fix = np.linalg.det(mom) > ops.CORRECTION_DET
+        assert 0 < fix.sum() < len(x)  # both branches: the block's inside and its one-sided edges
+        want[fix] = np.linalg.solve(mom[fix], want[fix][:, :, None])[:, :, 0]
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
     for obj in (nl, grid, p):
         obj.destroy()

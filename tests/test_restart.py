@@ -290,3 +290,19 @@ def test_a_live_lock_refuses_a_second_writer_and_a_stale_one_is_taken_over(tmp_p
     assert r.returncode == 0, r.stderr[-800:]
     assert f"taking over the lock of pid {sleeper.pid}" in r.stderr
     assert not (out / "run.lock").exists()  # released at the end
+
+
+def test_a_checkpoint_of_another_tmps_version_resumes_with_one_warning(capsys):
+    # the same scene and configuration written by another tmps version may still be the user's
+    # hours of work: it resumes, with one warning line naming both versions (no error)
+    from pathlib import Path
+    from tmps import __version__
+
+    sc = scene.load("hydrostatic")
+    cfg = sc.config("ci")
+    meta = {"scene": "hydrostatic", "config": cfg.to_dict(), "tmps_version": "0.0.1"}
+    runner.check_resumable(meta, "hydrostatic", cfg, Path("ckpt_000010.npz"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"tmps: warning: ckpt_000010.npz was written by tmps 0.0.1, this is {__version__}"]
+    runner.check_resumable({**meta, "tmps_version": __version__}, "hydrostatic", cfg, Path("ckpt_000010.npz"))
+    assert capsys.readouterr().err == ""  # its own version: nothing said

@@ -93,8 +93,9 @@ class Numerics:
     compressibility_form: str = param("rate", choices=("diagonal", "rate"),
                                       doc="the alpha term: alpha p / dt^2 (diagonal: pulls p toward 0, at rest too) "
                                       "or alpha (p - p^n) / dt^2 (rate: alpha Dp/Dt = -div u, nothing at rest)")
-    gradient: str = param("pmin", choices=("pmin", "plain"),
-                          doc="pressure gradient with p_j - min(p) (K&O, stable) or p_j - p_i (the paper's form)")
+    gradient: str = param("pmin", choices=("pmin", "plain", "corrected", "pmin_corrected"),
+                          doc="pressure gradient with p_j - min(p) (K&O, stable) or p_j - p_i (the paper's form); "
+                          "*corrected: times Khayyer & Gotoh's (2011) corrective matrix")
     clamp_negative_pressure: bool = param(True, doc="set negative PPE solutions to 0 before the gradient")
     gradient_floor: float = param(0.5, "d", 0.0, 1.0, hi_open=True,
                                   doc="a pair closer than this pushes in the pressure gradient as hard as at "

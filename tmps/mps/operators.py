@@ -295,9 +295,14 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
 
     ``form`` 0, plain (the paper):  sum_j (p_j - p_i) r_ij / r^2 w_ij
     ``form`` 1, pmin (K&O 1996):    sum_j (p_j - p^_i) r_ij / r^2 w_ij,  p^_i = min(p_i, p_j)
+    ``form`` 2 and 3, the same two corrected (Khayyer & Gotoh 2011's corrective matrix): the
+    sum times C_i = [(1/n0) sum_j w_ij r_ij r_ij^T / r^2]^-1 in place of D0 / n0
 
     Both are exact for a linear field on the full lattice; pmin adds a
-    repulsion between close particles that suppresses tensile clumping.
+    repulsion between close particles that suppresses tensile clumping. The corrected forms are
+    exact for a linear field on any arrangement whose C_i exists; where the neighbours are one-sided
+    (det of C_i^-1 below ``CORRECTION_DET`` of the full lattice's, near the free surface) the
+    particle keeps D0 / n0.
 
     A pair closer than ``r_floor`` (m; ``numerics.gradient_floor`` d) pushes as hard as at
     ``r_floor``: its term is r_ij w(r^) / (r^ r) with r^ = max(r, r_floor), which is the
@@ -330,6 +335,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
             pi = dyn[i].p
             pref = pi
             qsum = ti.Vector([0.0, 0.0, 0.0])
+            mom = ti.Matrix.zero(float, 3, 3)  # sum_j w r r^T / r^2: the corrective matrix's inverse x n0
             for k in range(rows.start[i], rows.near_end[i]):
                 j = rows.j[k]
                 if in_solve(info[j].kind):
@@ -337,7 +343,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
                     r2 = rij.norm_sqr()
                     if r2 < re2:
                         pj = dyn[j].p
-                        if ti.static(form == 1):
+                        if ti.static(form == 1 or form == 3):
                             pref = ti.min(pref, pj)
                         w = weight_sq(r2, re_n)  # 0 for a pair on one spot: no direction
                         if w > 0.0:
@@ -345,16 +351,26 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
                             if r2 < floor2:  # closer than the floor: w(r^) / (r^ r), r^ = r_floor
                                 q = w_floor / (r_floor * ti.sqrt(r2)) * rij
                             gvec += (pj - pi) * q
-                            if ti.static(form == 1):
+                            if ti.static(form == 1 or form == 3):
                                 qsum += q
-            if ti.static(form == 1):
+                            if ti.static(form >= 2):
+                                mom += w / r2 * rij.outer_product(rij)
+            if ti.static(form == 1 or form == 3):
                 gvec += (pi - pref) * qsum
             gvec *= 3.0 / n0
+            if ti.static(form >= 2):
+                m = mom * (3.0 / n0)  # the identity on the full lattice
+                if m.determinant() > CORRECTION_DET:
+                    gvec = m.inverse() @ gvec
         grad[i] = gvec
 
 
 #: numerics.gradient -> the ``form`` of :func:`pressure_gradient`
-GRADIENT_FORMS = {"plain": 0, "pmin": 1}
+GRADIENT_FORMS = {"plain": 0, "pmin": 1, "corrected": 2, "pmin_corrected": 3}
+
+#: the corrective matrix is applied where det(C_i^-1 D0 / n0) exceeds this (1 on the full lattice;
+#: a top-layer particle of a resting lattice, or one beside a wall of no particles, has 0.35 at re = 2.1 d)
+CORRECTION_DET = 0.5
 
 
 @ti.kernel
