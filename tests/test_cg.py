@@ -206,3 +206,34 @@ def test_the_rate_form_starts_from_the_incompressible_pressure():
             read[form] = m["p_bottom"] / m["p_bottom_ref"]
     assert read["rate"] > 0.6, read
     assert read["diagonal"] < 0.3, read  # the pull the rule avoids: the test tells them apart
+
+
+def test_a_surface_pressure_raises_the_first_solve_between_nothing_and_itself():
+    # The first solve is incompressible (alpha = 0): the rows are sum_j a_ij (p_i - p_j) = b_i with
+    # the Dirichlet particles' p_j known (free-surface water, and free-surface wall particles above
+    # the waterline, at 0). Raising the water's known value from 0 to p_s (the option
+    # half_spacing, rho |g| d / 2) adds to p the solution of the same rows with b = 0: p_s on the
+    # surface water, 0 on the surface walls. With every a_ij > 0 that solution obeys the discrete
+    # maximum principle: inside, strictly between 0 and p_s (to 1e-6 of p_s at CG tolerance
+    # 1e-12: round-off). A sign slip in the right-hand side's known part breaks either bound.
+    from tmps.app import scene
+    from tmps.simulation import Simulation
+    from tmps.state import Kind
+
+    sc = scene.load("hydrostatic")
+    got = {}
+    for opt in ("zero", "half_spacing"):
+        cfg = sc.config("ci", [{"numerics": {"surface_pressure": opt, "cg_tol": 1e-12}}])
+        with Simulation(cfg, sc.build(cfg)) as sim:
+            sim.advance()
+            got[opt] = sim.particles.to_numpy(("p", "kind", "surface", "id"))
+            p_s = sim.solver.p_surf
+    a, b = got["zero"], got["half_spacing"]
+    assert np.array_equal(a["id"], b["id"])
+    water = a["kind"] == Kind.FLUID
+    surf, inner = water & (a["surface"] != 0), water & (a["surface"] == 0)
+    assert p_s == pytest.approx(0.5 * 1000.0 * 9.81 * 0.01) and surf.sum() > 0 and inner.sum() > 0
+    assert np.all(a["p"][surf] == 0.0) and np.allclose(b["p"][surf], p_s, rtol=0, atol=1e-12)
+    shift = b["p"][inner] - a["p"][inner]
+    assert shift.min() > 0.1 * p_s  # the surface's value reaches every water particle (0.59 p_s measured)
+    assert shift.max() <= p_s * (1 + 1e-6)

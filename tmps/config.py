@@ -96,6 +96,9 @@ class Numerics:
     gradient: str = param("pmin", choices=("pmin", "plain", "corrected", "pmin_corrected"),
                           doc="pressure gradient with p_j - min(p) (K&O, stable) or p_j - p_i (the paper's form); "
                           "*corrected: times Khayyer & Gotoh's (2011) corrective matrix")
+    surface_pressure: str = param("zero", choices=("zero", "half_spacing"),
+                                  doc="Dirichlet pressure of a free-surface water particle: 0, or rho |g| d / 2 "
+                                  "(hydrostatic at its centre, half a spacing below the surface)")
     clamp_negative_pressure: bool = param(True, doc="set negative PPE solutions to 0 before the gradient")
     gradient_floor: float = param(0.5, "d", 0.0, 1.0, hi_open=True,
                                   doc="a pair closer than this pushes in the pressure gradient as hard as at "

@@ -63,6 +63,12 @@ from tmps.state import Kind, f64x3, place_soa
 from tmps.mps.operators import in_solve, relative_density
 
 SOLID = int(Kind.SOLID)
+FLUID = int(Kind.FLUID)
+
+#: numerics.surface_pressure: the Dirichlet pressure of a free-surface water particle, in units
+#: of rho |g| d (0: the textbook p = 0 at the particle; 0.5: the hydrostatic pressure at its centre,
+#: half a spacing below the surface its volume ends at)
+SURFACE_PRESSURES = {"zero": 0.0, "half_spacing": 0.5}
 
 CGScalars = ti.types.struct(rz=ti.f64, rr=ti.f64, tol2=ti.f64, alpha=ti.f64, beta=ti.f64,
                             iterations=ti.i32, done=ti.i32)
@@ -102,7 +108,8 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
               rows: ti.template(),
               flag: ti.template(), slot: ti.template(),
               re_lap: float, re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float,
-              alpha_rate: float, gamma: float, ratio: float, diag: ti.template(), rhs: ti.template(),
+              alpha_rate: float, gamma: float, ratio: float, p_surf: float, surface: ti.template(),
+              diag: ti.template(), rhs: ti.template(),
               rstart: ti.template(), mcount: ti.template(), members: ti.template(), mcol: ti.template(),
               mval: ti.template()) -> ti.i32:
     """One pass over the solved particles (``flag``): particle i is unknown k = slot[i]; its entries
@@ -119,6 +126,7 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
             xi = dyn[i].x
             dg = alpha * rho / (dt * dt)
             div = 0.0
+            known = 0.0  # sum of a_ij p_j over the Dirichlet neighbours (free-surface water at p_surf)
             ri = relative_density(info[i].kind, ratio)
             vi = dyn[i].v
             r_out = ti.max(re_lap, re_n) if ti.static(mixed) else re_lap
@@ -139,6 +147,8 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
                                 mcol[base + m] = slot[j]
                                 mval[base + m] = -a
                                 m += 1
+                            elif kj == FLUID and surface[j] != 0:
+                                known += a * p_surf
                         if ti.static(mixed):
                             if r2 < re_n * re_n:
                                 div += (dyn[j].v - vi).dot(rij) * inv_r * inv_r * (re_n * inv_r - 1.0)
@@ -146,6 +156,7 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
             if ti.static(mixed):
                 b -= rho / dt * 3.0 / n0 * div
             b += alpha_rate * rho / (dt * dt) * dyn[i].p  # the rate form: alpha (p - p^n) / dt^2
+            b += known
             members[k] = i
             rstart[k] = base
             mcount[k] = m
@@ -231,7 +242,8 @@ def _init_row(k, diag, rhs, mstart, mcol, mval, x, r, z, q, narrow: ti.template(
 
 
 @ti.kernel
-def _cg_init(fixed: ti.template(), narrow: ti.template(), per: ti.i32, rows: ti.i32, n: ti.i32, dyn: ti.template(), members: ti.template(),
+def _cg_init(fixed: ti.template(), narrow: ti.template(), per: ti.i32, rows: ti.i32, n: ti.i32, dyn: ti.template(),
+             info: ti.template(), surface: ti.template(), p_surf: float, members: ti.template(),
              diag: ti.template(), rhs: ti.template(), mstart: ti.template(), mcol: ti.template(),
              mval: ti.template(), x: ti.template(), r: ti.template(), z: ti.template(), q: ti.template(),
              part: ti.template()) -> f64x3:
@@ -242,7 +254,8 @@ def _cg_init(fixed: ti.template(), narrow: ti.template(), per: ti.i32, rows: ti.
     for k in range(rows):
         x[k] = dyn[members[k]].p  # warm start: the last pressure
     for i in range(n):
-        dyn[i].p = 0.0  # the unknowns come back in _scatter; the rest are Dirichlet p = 0
+        # the unknowns come back in _scatter; the rest are Dirichlet: p_surf for free-surface water, else 0
+        dyn[i].p = p_surf if (info[i].kind == FLUID and surface[i] != 0) else 0.0
     out = f64x3(0.0, 0.0, 0.0)
     if ti.static(fixed):
         for bk in range((rows + per - 1) // per):
@@ -367,6 +380,7 @@ class PressureSolver:
         if matrix not in MATRIX_PRECISIONS:
             raise ValueError(f"matrix = {matrix!r}: allowed {', '.join(MATRIX_PRECISIONS)}")
         self.vtype = ti.f32 if matrix == "f32" else float
+        self.p_surf = 0.0  # Pa: the free-surface water's Dirichlet pressure, set by each assemble
         self.capacity = capacity
         self.converged = True  # the last solve's (see solve)
         fb = ti.FieldsBuilder()
@@ -462,10 +476,11 @@ class PressureSolver:
         self.rows = rows = int(self.slot[p.n])
         rate = num.compressibility_form == "rate"
         alpha = 0.0 if (rate and first) else num.compressibility
+        self.p_surf = SURFACE_PRESSURES[num.surface_pressure] * rho * float(sum(g * g for g in d.gravity)) ** 0.5 * d.d
         nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, nl.rows, self.flag,
                             self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, alpha,
                             alpha if rate else 0.0,
-                            num.relaxation, ratio, self.diag, self.rhs, self.rstart, self.mcount,
+                            num.relaxation, ratio, self.p_surf, p.surface, self.diag, self.rhs, self.rstart, self.mcount,
                             self.members, self.tcol, self.tval))
         exclusive_scan(self.mcount, rows, self.mstart, self.msums)
         if nnz > self.slots:
@@ -487,7 +502,8 @@ class PressureSolver:
         rows = self.rows
         per = max(1, -(-rows // DOT_BLOCKS))  # rows per partial sum
         cols = self.moff if self.narrow else self.mcol
-        rz, bb, rr = _cg_init(self.fixed, self.narrow, per, rows, p.n, p.dyn, self.members, self.diag, self.rhs,
+        rz, bb, rr = _cg_init(self.fixed, self.narrow, per, rows, p.n, p.dyn, p.info, p.surface, self.p_surf,
+                              self.members, self.diag, self.rhs,
                               self.mstart, cols, self.mval, self.x, self.r, self.z, self.q, self.part)
         if bb == 0.0:  # p stays 0 everywhere
             self.converged = True
