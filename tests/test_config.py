@@ -140,6 +140,14 @@ def test_a_broken_scene_file_or_output_folder_is_one_line(tmp_path, capsys):
     assert cli.main(["check", str(raising)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"scene file {raising}, line 3: ValueError: math domain error" in err[0]
+    uneven = tmp_path / "uneven.py"  # a build whose arrays disagree in length
+    uneven.write_text("from dataclasses import dataclass\nimport numpy as np\nfrom tmps.api import Kind, Layout, param\n\n"
+                      "@dataclass(frozen=True)\nclass Params:\n    size: float = param(0.1, 'm', 0.01, 1.0)\n\n"
+                      "PRESETS = {'ci': {}}\n\ndef build(cfg):\n"
+                      "    return Layout(x=np.zeros((10, 3)), kind=np.full(9, Kind.FLUID), lo=(-1, -1, -1), hi=(1, 1, 1))\n")
+    assert cli.main(["run", str(uneven), "--out", str(tmp_path / "uneven_run"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "x has 10 particles, kind 9" in err[0]
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     assert cli.main(["run", "hydrostatic", "--out", str(blocker / "run")]) == 2

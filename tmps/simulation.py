@@ -81,13 +81,17 @@ class Layout:
         self.x = np.asarray(self.x, dtype=float).reshape(-1, 3)
         self.kind = np.asarray(self.kind, dtype=np.int32).reshape(-1)
         if len(self.kind) != len(self.x):
-            raise ValueError("layout: x and kind differ in length")
+            raise ConfigError(f"scene layout: x has {len(self.x)} particles, kind {len(self.kind)}: "
+                              "every array of a Layout needs one row per particle")
         if self.erodible is not None:
             self.erodible = np.asarray(self.erodible, bool).reshape(-1)
             if len(self.erodible) != len(self.x):
-                raise ValueError("layout: erodible and x differ in length")
+                raise ConfigError(f"scene layout: x has {len(self.x)} particles, erodible {len(self.erodible)}: "
+                                  "every array of a Layout needs one row per particle")
             if (self.erodible & (self.kind != Kind.WALL)).any():
-                raise ValueError("layout: only wall particles (Kind.WALL) can be erodible")
+                k = int(np.argmax(self.erodible & (self.kind != Kind.WALL)))
+                raise ConfigError(f"scene layout: particle {k} is erodible but of kind {int(self.kind[k])}: "
+                                  "only wall particles (Kind.WALL) can be erodible")
 
 
 class Simulation:

@@ -80,6 +80,9 @@ def check_layout(x: np.ndarray, kind: np.ndarray, normal: np.ndarray | None, d: 
         raise ConfigError(f"scene: particle {k} has a non-finite position {x[k].tolist()}")
     if normal is not None:
         normal = np.asarray(normal, float).reshape(-1, 3)
+        if len(normal) != len(x):
+            raise ConfigError(f"scene layout: x has {len(x)} particles, normal {len(normal)}: "
+                              "every array of a Layout needs one row per particle")
         walls = np.isin(kind, (Kind.WALL, Kind.DUMMY))
         length = np.linalg.norm(normal, axis=1)
         off = walls & ~(np.abs(length - 1.0) <= 1e-6)
