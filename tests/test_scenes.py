@@ -17,8 +17,11 @@ def test_scene_runs_three_steps(name):
         row0 = sc.measure(sim)
         for _ in range(3):
             info = sim.advance()
-            # CG converged and the state is finite on the very first steps
-            assert info["cg_residual"] <= cfg.numerics.cg_tol
+            # CG converged (its relative tolerance, or the compression stop where a scene sets
+            # numerics.cg_compression) and the state is finite on the very first steps
+            assert sim.solver.converged
+            if cfg.numerics.cg_compression == 0:
+                assert info["cg_residual"] <= cfg.numerics.cg_tol
             assert math.isfinite(info["vmax"])
         row = sc.measure(sim)
     assert row["t"] > row0["t"] == 0.0

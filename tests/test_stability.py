@@ -30,9 +30,11 @@ def test_surge_hits_far_wall_and_stays_in_the_tank(tmp_path):
 
 @pytest.mark.slow
 def test_too_large_dt_cap_is_limited_by_courant_and_force(tmp_path):
-    sc = scene.load("dam_break")
-    cfg = sc.config("ci", [{"numerics": {"dt_max": 0.5}, "run": {"t_end": 0.1},
-                            "output": {"vtu": False}}])
+    from tmps.bench.common import on_global_defaults
+
+    sc = scene.load("dam_break")  # on the global defaults (C = 0.2), not the dam break's fast set
+    cfg = sc.config("ci", [on_global_defaults({"numerics": {"dt_max": 0.5}, "run": {"t_end": 0.1},
+                                               "output": {"vtu": False}}, sc.module)])
     with Simulation(cfg, sc.build(cfg)) as sim:
         d = sim.derived
         # at rest only the body-force limit k sqrt(d/|g|) binds: dt_max = 0.5 s is ignored
@@ -116,9 +118,12 @@ def test_water_squeezed_into_the_side_gap_stays_bounded():
     # speed of a fall from the column's top, 2 sqrt(2 g 0.6 m) = 6.9 m/s; the surge's front
     # runs at 2 sqrt(g H) = 4.9 m/s only once the column has fallen (t ~ 0.3 s), so at t < 0.08 s
     # a particle past 6.9 m/s was thrown by a pair, not by the flow.
-    sc = scene.load("dam_break")
-    cfg = sc.config("peer", [{"numerics": {"courant": 0.5, "re_laplacian": 2.1, "cg_compression": 1e-5},
-                              "output": {"vtu": False}}])
+    from tmps.bench.common import on_global_defaults
+
+    sc = scene.load("dam_break")  # the lean set on the global defaults, as measured
+    cfg = sc.config("peer", [on_global_defaults({"numerics": {"courant": 0.5, "re_laplacian": 2.1,
+                                                              "cg_compression": 1e-5},
+                                                 "output": {"vtu": False}}, sc.module)])
     assert cfg.numerics.gradient_floor == 0.5
     bound = 2 * math.sqrt(2 * 9.81 * cfg.scene.column_height)
     with Simulation(cfg, sc.build(cfg)) as sim:
