@@ -100,3 +100,82 @@ def test_slurm_jobs_book_the_cpus_and_gpu_and_run_one_point_at_a_time():
     assert "--nthreads 1" in script
     with pytest.raises(ConfigError, match="expected KEY=VALUE"):
         sweep.slurm_options(["queue"])
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_a_sweep_on_its_own_scheduler_survives_a_killed_worker_and_equals_the_runs_one_by_one(tmp_path):
+    # A 2 x 2 grid of the resting tank three ways: on a LocalCluster of 2 workers; through a
+    # `dask scheduler` and `dask worker` started as processes of their own on 127.0.0.1, whose
+    # worker is SIGKILLed once a point has written a checkpoint (a second worker then joins); and
+    # point by point with `tmps run`. A resumed run reproduces the uninterrupted one bit for bit
+    # (tests/test_restart.py) and the thread count changes no bit (tests/test_agree.py), so the
+    # three tables must be equal, number for number; the killed point must have resumed from its
+    # checkpoint (not started again), and every other point must have run once, straight through.
+    import os
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    dask = str(Path(sys.executable).parent / "dask")
+    sets = ["--set", "run.max_steps=200", "--set", "output.vtu=false", "--set", "checkpoint.interval=0.03"]
+    grid = ["--grid", "fluid.density=1000,1010", "--grid", "fluid.viscosity=1e-6,2e-6"]
+    env = dict(os.environ, TMPS_THREADS="1")
+
+    def table(out):
+        return {p["folder"]: (p["status"], p["summary"]) for p in json.loads((out / "sweep.json").read_text())["points"]}
+
+    local = tmp_path / "local"
+    assert cli.main(["sweep", "hydrostatic", *grid, "--out", str(local), "--workers", "2", "--no-progress", *sets]) == 0
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              **quiet)]
+
+    def worker(name):
+        procs.append(subprocess.Popen([dask, "worker", addr, "--nthreads", "1", "--no-dashboard", "--name", name],
+                                      **quiet))
+        return procs[-1]
+
+    apart = tmp_path / "apart"
+    try:
+        first = worker("a")
+        sw = subprocess.Popen([sys.executable, "-m", "tmps", "sweep", "hydrostatic", *grid, "--scheduler", addr,
+                               "--out", str(apart), "--no-progress", *sets], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+        victim, deadline = None, time.monotonic() + 180
+        while victim is None and time.monotonic() < deadline and sw.poll() is None:
+            victim = next((c.parent.parent for c in apart.glob("*/checkpoints/ckpt_*.npz")), None)
+            time.sleep(0.05)
+        assert victim is not None, "no point wrote a checkpoint"
+        first.kill()
+        first.wait()
+        worker("b")
+        text, _ = sw.communicate(timeout=600)
+        assert sw.returncode == 0, text[-2000:]
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+    meta = {f.name: json.loads((f / "run.json").read_text()) for f in apart.iterdir() if f.is_dir()}
+    assert "resumed_from" in meta[victim.name] and meta[victim.name]["steps"] == 200
+    assert all("resumed_from" not in m and m["steps"] == 200 for k, m in meta.items() if k != victim.name)
+    one = tmp_path / "one"
+    by_one = {}
+    for pt in sweep.combinations(sweep.parse_grid([g for g in grid if g != "--grid"]), zipped=False):
+        folder = one / sweep.folder_name(pt)
+        assert cli.main(["run", "hydrostatic", "--out", str(folder), "--no-progress", *sets,
+                         *[a for k, v in pt.items() for a in ("--set", f"{k}={v}")]]) == 0
+        by_one[folder.name] = ("finished", json.loads((folder / "run.json").read_text())["summary"])
+    assert len(by_one) == 4
+    assert table(local) == by_one
+    assert table(apart) == by_one

@@ -6,7 +6,8 @@ in its own folder under the sweep's folder, named by its values, so that
 
 - a finished point (its run.json says finished) is never run again;
 - a point that stopped (the sweep interrupted, its worker lost) continues with ``--resume``
-  from its newest checkpoint;
+  from its newest checkpoint: a child whose worker dies gets SIGTERM (Linux: the parent-death
+  signal), writes a checkpoint and lets its lock go, and the point's next try waits for that;
 - a point that fails is recorded with its one-line message and the others go on.
 
 Every point's configuration is resolved and checked before anything runs (an unknown key or a
@@ -37,6 +38,7 @@ from pathlib import Path
 
 from tmps import config as config_mod
 from tmps.errors import ConfigError, TmpsError
+from tmps.io import lock
 from tmps.io.atomic import write_json, write_text
 
 
@@ -169,6 +171,7 @@ def run_point(spec: dict) -> dict:
     """Run one point in a child process (on whichever Dask worker holds it): skip it if finished,
     resume it if it has a checkpoint; its stderr goes to ``sweep.log`` in its folder."""
     folder = Path(spec["folder"])
+    _wait_for_lock(folder, LOCK_WAIT_S)
     if state_of(folder) == "finished":
         meta = json.loads((folder / "run.json").read_text())
         return {"status": "finished", "message": "finished before", "summary": meta.get("summary", {}),
@@ -183,7 +186,7 @@ def run_point(spec: dict) -> dict:
     log = folder.parent / f".{folder.name}.log"
     with open(log, "w") as fh:
         done = subprocess.run([sys.executable, "-m", "tmps", *child_args(spec)], stdout=fh, stderr=subprocess.STDOUT,
-                              env=env, cwd=spec.get("cwd"))
+                              env=env, cwd=spec.get("cwd"), preexec_fn=_die_with_parent)
     wall = time.perf_counter() - t0
     text = log.read_text(errors="replace")
     if folder.is_dir():
@@ -194,6 +197,29 @@ def run_point(spec: dict) -> dict:
                 "ran": True}
     meta = json.loads((folder / "run.json").read_text())
     return {"status": "finished", "message": "", "summary": meta.get("summary", {}), "wall_s": wall, "ran": True}
+
+
+#: how long a point's try waits for an earlier child of it (its worker lost) to checkpoint and exit
+LOCK_WAIT_S = 120.0
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the worker that started it dies (Linux prctl
+    PR_SET_PDEATHSIG; elsewhere nothing), so a lost worker's run checkpoints and stops instead of
+    running on unseen beside the point's next try."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
+
+
+def _wait_for_lock(folder: Path, limit_s: float) -> None:
+    """Wait while a live process on this host holds ``folder``'s run lock (at most ``limit_s``);
+    the child's own lock check then names it if it is still there."""
+    end = time.monotonic() + limit_s
+    while folder.is_dir() and lock.holder(folder) is not None and time.monotonic() < end:
+        time.sleep(0.2)
 
 
 def _worker_index() -> int:
