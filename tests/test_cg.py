@@ -237,3 +237,31 @@ def test_a_surface_pressure_raises_the_first_solve_between_nothing_and_itself():
     shift = b["p"][inner] - a["p"][inner]
     assert shift.min() > 0.1 * p_s  # the surface's value reaches every water particle (0.59 p_s measured)
     assert shift.max() <= p_s * (1 + 1e-6)
+
+
+def test_the_ecs_source_is_assembled_as_documented():
+    # The fixed source is linear in gamma: b_i = gamma E_i - D_i with E_i = rho/dt^2 eps_i (eps_i =
+    # n_i/n0 - 1) and D_i = rho/dt div u*_i; two gammas give E and D for every row of a dam break
+    # in motion. Khayyer & Gotoh's ECS must then read |dt div u*_i| E_i - (1 + |eps_i|) D_i, row for
+    # row (f64: 1e-9 of the largest |b| is round-off of the extraction, a slip in sign or scale
+    # is of order 1).
+    from dataclasses import replace
+
+    with stepped("dam_break", 30) as sim:
+        p, nl, d, num, solver = sim.particles, sim.neighbors, sim.derived, sim.cfg.numerics, sim.solver
+        rho, dt = sim.cfg.fluid.density, sim.dt
+
+        def rhs(**opts):
+            solver.assemble(p, nl, d, rho, dt, replace(num, compressibility=0.0, **opts))
+            return solver.rhs.to_numpy()[: solver.rows].copy(), solver.members.to_numpy()[: solver.rows].copy()
+
+        b1, m1 = rhs(relaxation=1.0)
+        b5, m5 = rhs(relaxation=0.5)
+        be, me = rhs(relaxation_form="ecs")
+    assert np.array_equal(m1, m5) and np.array_equal(m1, me)  # the same rows in the same order
+    e = (b1 - b5) / 0.5
+    div_term = e - b1
+    eps, div_u = e * dt**2 / rho, div_term * dt / rho
+    assert np.abs(eps).max() > 1e-4 and np.abs(div_u).max() > 1e-2  # a flow, not a resting lattice
+    want = np.abs(dt * div_u) * e - (1.0 + np.abs(eps)) * div_term
+    np.testing.assert_allclose(be, want, rtol=0, atol=1e-9 * np.abs(want).max())

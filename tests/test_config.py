@@ -36,6 +36,7 @@ BAD = [
     ({"scene": {"column_width": 0.5, "tank_length": 0.3}}, ["scene.column_width", "scene.tank_length"]),
     ({"scene": {"column_height": 0.2, "tank_height": 0.15}}, ["scene.column_height", "scene.tank_height"]),
     ({"numerics": {"spacing": 0.02}}, ["numerics.spacing", "4 spacings"]),
+    ({"numerics": {"source": "density", "relaxation_form": "ecs"}}, ["relaxation_form", "numerics.source = 'mixed'"]),
 ]
 
 

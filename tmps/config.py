@@ -87,6 +87,10 @@ class Numerics:
                         doc="PPE source: number density (Koshizuka-Oka) or mixed divergence + density (Tanaka-Masunaga)")
     relaxation: float = param(0.01, "", 0.0, 1.0, lo_open=True,
                               doc="gamma: weight of the number-density error in the source term")
+    relaxation_form: str = param("fixed", choices=("fixed", "ecs"),
+                                 doc="fixed gamma, or ecs: Khayyer & Gotoh's (2011) error-compensating source, "
+                                 "gamma_i = |dt div u*_i| and the divergence scaled by 1 + |n_i/n0 - 1| "
+                                 "(mixed source only)")
     compressibility: float = param(1e-6, "1/Pa", 0.0, 1e-3,
                                    doc="alpha = 1 / (rho c^2): the PPE's artificial compressibility (its form: "
                                    "compressibility_form)")
@@ -405,6 +409,9 @@ def derive(cfg: Config) -> Derived:
 
 def check_consistency(cfg: Config) -> None:
     """Combinations no single range can catch."""
+    if cfg.numerics.relaxation_form == "ecs" and cfg.numerics.source != "mixed":
+        raise ConfigError(f"numerics.relaxation_form = 'ecs' needs numerics.source = 'mixed' (it reads the "
+                          f"divergence of u*), not {cfg.numerics.source!r}")
     o = cfg.output
     if o.series_interval > o.interval:
         raise ConfigError(

@@ -301,4 +301,9 @@ PRESSURE_ROWS = [("global defaults", {}),
                   {"numerics": {"source": "density", "relaxation": 1.0}}),
                  ("the dam break's fast set", {"numerics": {"courant": 0.8, "re_laplacian": 2.1, "cg_compression": 1e-4,
                                                             "surface_count": 0.8, "relaxation": 0.1},
-                                               "fluid": {"viscosity": 0.0}})]
+                                               "fluid": {"viscosity": 0.0}}),
+                 ("ECS (Khayyer & Gotoh 2011)", {"numerics": {"relaxation_form": "ecs"}}),
+                 ("the dam break's fast set with ECS", {"numerics": {"courant": 0.8, "re_laplacian": 2.1,
+                                                                     "cg_compression": 1e-4, "surface_count": 0.8,
+                                                                     "relaxation_form": "ecs"},
+                                                        "fluid": {"viscosity": 0.0}})]

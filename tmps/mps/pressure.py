@@ -19,7 +19,10 @@ source (Tanaka & Masunaga 2010) it is n^k at the start of the step, since the
 divergence of u* already carries the change from n^k to n* (using n* there
 would count it twice). ``alpha`` is an artificial
 compressibility (units 1/Pa; alpha = 1 / (rho c^2) for a sound speed c); ``gamma`` relaxes
-the density error. In the textbook form (``numerics.compressibility_form = "diagonal"``)
+the density error, fixed, or (``numerics.relaxation_form = "ecs"``, mixed source) Khayyer & Gotoh's
+error-compensating source: gamma_i = |dt <div u*>_i|, the rate of density change a step, and the
+divergence term weighted by 1 + |n_i/n0 - 1|, so a resting state is not pushed by its density error
+at rho/dt^2. In the textbook form (``numerics.compressibility_form = "diagonal"``)
 the alpha term stands alone on the left, so it pulls p toward 0 even at rest; in the rate form
 (``"rate"``) the right-hand side also carries :math:`\frac{\alpha\rho}{\Delta t^2} p^n_i`
 (the last pressure as stored: 0 where ``numerics.clamp_negative_pressure`` clipped it, on the
@@ -104,7 +107,7 @@ def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), row_cou
 
 
 @ti.kernel
-def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
+def _assemble(mixed: ti.template(), ecs: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
               rows: ti.template(),
               flag: ti.template(), slot: ti.template(),
               re_lap: float, re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float,
@@ -152,9 +155,14 @@ def _assemble(mixed: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.temp
                         if ti.static(mixed):
                             if r2 < re_n * re_n:
                                 div += (dyn[j].v - vi).dot(rij) * inv_r * inv_r * (re_n * inv_r - 1.0)
-            b = gamma * rho / (dt * dt) * (nd[i] - n0) / n0
+            eps = (nd[i] - n0) / n0
+            b = gamma * rho / (dt * dt) * eps
             if ti.static(mixed):
-                b -= rho / dt * 3.0 / n0 * div
+                div_u = 3.0 / n0 * div
+                if ti.static(ecs):  # gamma_i = |dt div u*_i|, the divergence weighted by 1 + |eps_i|
+                    b = ti.abs(dt * div_u) * rho / (dt * dt) * eps - (1.0 + ti.abs(eps)) * rho / dt * div_u
+                else:
+                    b -= rho / dt * div_u
             b += alpha_rate * rho / (dt * dt) * dyn[i].p  # the rate form: alpha (p - p^n) / dt^2
             b += known
             members[k] = i
@@ -477,7 +485,7 @@ class PressureSolver:
         rate = num.compressibility_form == "rate"
         alpha = 0.0 if (rate and first) else num.compressibility
         self.p_surf = SURFACE_PRESSURES[num.surface_pressure] * rho * float(sum(g * g for g in d.gravity)) ** 0.5 * d.d
-        nnz = int(_assemble(num.source == "mixed", p.n, p.dyn, p.info, p.nd, nl.rows, self.flag,
+        nnz = int(_assemble(num.source == "mixed", num.relaxation_form == "ecs", p.n, p.dyn, p.info, p.nd, nl.rows, self.flag,
                             self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, alpha,
                             alpha if rate else 0.0,
                             num.relaxation, ratio, self.p_surf, p.surface, self.diag, self.rhs, self.rstart, self.mcount,
