@@ -33,6 +33,12 @@ _TEXTBOOK = {"compressibility": 1e-8, "compressibility_form": "diagonal"}
 #: nothing the scene resolves; scenes/channel.py, DEFAULTS)
 CHANNEL_OLD = {"numerics": {"re_laplacian": 3.1}, "fluid": {"viscosity": 1e-6}}
 
+#: the ``paper`` preset's projections in ``tmps bench channel``: its defaults, then a candidate that
+#: lifts the step's two caps (Courant 0.2 and dt_max 1 ms) and stops the CG at 1e-4 compression
+CHANNEL_PAPER_ROWS = [("the defaults", None),
+                      ("Courant 0.4, dt_max 2 ms, the 1e-4 compression stop",
+                       {"numerics": {"courant": 0.4, "dt_max": 2e-3, "cg_compression": 1e-4}})]
+
 
 #: PPE variants swept by ``tmps bench ppe``: (label, numerics overrides)
 PPE_VARIANTS = [
