@@ -484,7 +484,8 @@ class PressureSolver:
         self.rows = rows = int(self.slot[p.n])
         rate = num.compressibility_form == "rate"
         alpha = 0.0 if (rate and first) else num.compressibility
-        self.p_surf = SURFACE_PRESSURES[num.surface_pressure] * rho * float(sum(g * g for g in d.gravity)) ** 0.5 * d.d
+        g = float(sum(c * c for c in d.gravity)) ** 0.5
+        self.p_surf = SURFACE_PRESSURES[num.surface_pressure] * rho * g * d.d
         nnz = int(_assemble(num.source == "mixed", num.relaxation_form == "ecs", p.n, p.dyn, p.info, p.nd, nl.rows, self.flag,
                             self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, alpha,
                             alpha if rate else 0.0,
@@ -513,7 +514,7 @@ class PressureSolver:
         rz, bb, rr = _cg_init(self.fixed, self.narrow, per, rows, p.n, p.dyn, p.info, p.surface, self.p_surf,
                               self.members, self.diag, self.rhs,
                               self.mstart, cols, self.mval, self.x, self.r, self.z, self.q, self.part)
-        if bb == 0.0:  # p stays 0 everywhere
+        if bb == 0.0:  # p stays at the Dirichlet values everywhere
             self.converged = True
             return 0, 0.0
         tol2 = max(tol * tol * bb, atol * atol * rows)
