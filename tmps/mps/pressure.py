@@ -155,14 +155,16 @@ def _assemble(mixed: ti.template(), ecs: ti.template(), n: ti.i32, dyn: ti.templ
                         if ti.static(mixed):
                             if r2 < re_n * re_n:
                                 div += (dyn[j].v - vi).dot(rij) * inv_r * inv_r * (re_n * inv_r - 1.0)
-            eps = (nd[i] - n0) / n0
-            b = gamma * rho / (dt * dt) * eps
+            # the fixed source in this form: its one- and two-thread builds agree bit for bit
+            # (tests/test_agree.py), which the same sum written through eps did not
+            b = gamma * rho / (dt * dt) * (nd[i] - n0) / n0
             if ti.static(mixed):
-                div_u = 3.0 / n0 * div
                 if ti.static(ecs):  # gamma_i = |dt div u*_i|, the divergence weighted by 1 + |eps_i|
+                    eps = (nd[i] - n0) / n0
+                    div_u = 3.0 / n0 * div
                     b = ti.abs(dt * div_u) * rho / (dt * dt) * eps - (1.0 + ti.abs(eps)) * rho / dt * div_u
                 else:
-                    b -= rho / dt * div_u
+                    b -= rho / dt * 3.0 / n0 * div
             b += alpha_rate * rho / (dt * dt) * dyn[i].p  # the rate form: alpha (p - p^n) / dt^2
             b += known
             members[k] = i
