@@ -174,3 +174,18 @@ def test_a_lattice_past_the_available_memory_is_refused_before_numpy_allocates_i
     with pytest.raises(ConfigError, match=r"more than the 1 GB available; the largest spacing that fits is about 0.00"):
         check_memory(1e6, 1e-3, available=1e9)
     check_memory(1e5, 1e-3, available=1e9)  # 0.8 GB fits
+
+
+def test_a_layout_particle_outside_the_domain_box_is_named_before_anything_is_allocated():
+    # a domain box that cuts through the water (its top at 5 cm, the water 16 cm deep) would make
+    # the first step's escape check stop the run; it is refused at construction, naming a particle
+    from tmps.app import scene
+    from tmps.errors import ConfigError
+    from tmps.simulation import Simulation
+
+    sc = scene.load("hydrostatic")
+    cfg = sc.config("ci")
+    layout = sc.build(cfg)
+    layout.hi = (layout.hi[0], layout.hi[1], 0.05)
+    with pytest.raises(ConfigError, match=r"scene: particle \d+ at \[.*\] lies outside the domain box"):
+        Simulation(cfg, layout)
