@@ -215,7 +215,8 @@ def _die_with_parent() -> None:
 
 
 def _wait_for_lock(folder: Path, limit_s: float) -> None:
-    """Wait while a live process on this host holds ``folder``'s run lock (at most ``limit_s``);
+    """Wait while ``folder``'s run lock names a live holder (at most ``limit_s``): a live process on
+    this host, or any process on another host, which this one cannot check (:func:`tmps.io.lock.holder`);
     the child's own lock check then names it if it is still there."""
     end = time.monotonic() + limit_s
     while folder.is_dir() and lock.holder(folder) is not None and time.monotonic() < end:

@@ -288,15 +288,21 @@ def number_density(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.
         surface[i] = _surface_flag(ki, s, c, beta, n0, count_min)
 
 
+#: the flags of :func:`pressure_gradient`'s ``form``: the p_min reference, the corrective matrix
+PMIN, CORRECTED = 1, 2
+
+
 @ti.kernel
 def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), re_n: float, n0: float, form: ti.template(),
                       grad: ti.template(), r_floor: float):
     """<grad p>_i of the fluid particles (eq. 7), times D0 / n0, in one of two forms.
 
-    ``form`` 0, plain (the paper):  sum_j (p_j - p_i) r_ij / r^2 w_ij
-    ``form`` 1, pmin (K&O 1996):    sum_j (p_j - p^_i) r_ij / r^2 w_ij,  p^_i = min(p_i, p_j)
-    ``form`` 2 and 3, the same two corrected (Khayyer & Gotoh 2011's corrective matrix): the
-    sum times C_i = [(1/n0) sum_j w_ij r_ij r_ij^T / r^2]^-1 in place of D0 / n0
+    ``form`` is a sum of flags (:data:`GRADIENT_FORMS`):
+
+    plain (the paper):  sum_j (p_j - p_i) r_ij / r^2 w_ij
+    ``PMIN`` (K&O 1996): sum_j (p_j - p^_i) r_ij / r^2 w_ij,  p^_i = min(p_i, p_j)
+    ``CORRECTED`` (Khayyer & Gotoh 2011's corrective matrix), with either: the sum times
+    C_i = [(1/n0) sum_j w_ij r_ij r_ij^T / r^2]^-1 in place of D0 / n0
 
     Both are exact for a linear field on the full lattice; pmin adds a
     repulsion between close particles that suppresses tensile clumping. The corrected forms are
@@ -343,7 +349,7 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
                     r2 = rij.norm_sqr()
                     if r2 < re2:
                         pj = dyn[j].p
-                        if ti.static(form == 1 or form == 3):
+                        if ti.static(form & PMIN):
                             pref = ti.min(pref, pj)
                         w = weight_sq(r2, re_n)  # 0 for a pair on one spot: no direction
                         if w > 0.0:
@@ -351,22 +357,22 @@ def pressure_gradient(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
                             if r2 < floor2:  # closer than the floor: w(r^) / (r^ r), r^ = r_floor
                                 q = w_floor / (r_floor * ti.sqrt(r2)) * rij
                             gvec += (pj - pi) * q
-                            if ti.static(form == 1 or form == 3):
+                            if ti.static(form & PMIN):
                                 qsum += q
-                            if ti.static(form >= 2):
+                            if ti.static(form & CORRECTED):
                                 mom += w / r2 * rij.outer_product(rij)
-            if ti.static(form == 1 or form == 3):
+            if ti.static(form & PMIN):
                 gvec += (pi - pref) * qsum
             gvec *= 3.0 / n0
-            if ti.static(form >= 2):
+            if ti.static(form & CORRECTED):
                 m = mom * (3.0 / n0)  # the identity on the full lattice
                 if m.determinant() > CORRECTION_DET:
                     gvec = m.inverse() @ gvec
         grad[i] = gvec
 
 
-#: numerics.gradient -> the ``form`` of :func:`pressure_gradient`
-GRADIENT_FORMS = {"plain": 0, "pmin": 1, "corrected": 2, "pmin_corrected": 3}
+#: numerics.gradient -> the ``form`` of :func:`pressure_gradient`: its flags
+GRADIENT_FORMS = {"plain": 0, "pmin": PMIN, "corrected": CORRECTED, "pmin_corrected": PMIN | CORRECTED}
 
 #: the corrective matrix is applied where det(C_i^-1 D0 / n0) exceeds this (1 on the full lattice;
 #: a top-layer particle of a resting lattice, or one beside a wall of no particles, has 0.35 at re = 2.1 d)

@@ -107,7 +107,7 @@ def _mark_solved(n: ti.i32, info: ti.template(), surface: ti.template(), row_cou
 
 
 @ti.kernel
-def _assemble(mixed: ti.template(), ecs: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
+def _assemble(mixed: ti.template(), ecs: ti.template(), held: ti.template(), n: ti.i32, dyn: ti.template(), info: ti.template(), nd: ti.template(),
               rows: ti.template(),
               flag: ti.template(), slot: ti.template(),
               re_lap: float, re_n: float, lap_coef: float, n0: float, rho: float, dt: float, alpha: float,
@@ -150,8 +150,9 @@ def _assemble(mixed: ti.template(), ecs: ti.template(), n: ti.i32, dyn: ti.templ
                                 mcol[base + m] = slot[j]
                                 mval[base + m] = -a
                                 m += 1
-                            elif kj == FLUID and surface[j] != 0:
-                                known += a * p_surf
+                            elif ti.static(held):  # free-surface water held at p_surf, not 0
+                                if kj == FLUID and surface[j] != 0:
+                                    known += a * p_surf
                         if ti.static(mixed):
                             if r2 < re_n * re_n:
                                 div += (dyn[j].v - vi).dot(rij) * inv_r * inv_r * (re_n * inv_r - 1.0)
@@ -488,7 +489,7 @@ class PressureSolver:
         alpha = 0.0 if (rate and first) else num.compressibility
         g = float(sum(c * c for c in d.gravity)) ** 0.5
         self.p_surf = SURFACE_PRESSURES[num.surface_pressure] * rho * g * d.d
-        nnz = int(_assemble(num.source == "mixed", num.relaxation_form == "ecs", p.n, p.dyn, p.info, p.nd, nl.rows, self.flag,
+        nnz = int(_assemble(num.source == "mixed", num.relaxation_form == "ecs", self.p_surf != 0.0, p.n, p.dyn, p.info, p.nd, nl.rows, self.flag,
                             self.slot, d.re_lap, d.re_n, d.lap_coef, d.n0, rho, dt, alpha,
                             alpha if rate else 0.0,
                             num.relaxation, ratio, self.p_surf, p.surface, self.diag, self.rhs, self.rstart, self.mcount,
