@@ -66,7 +66,7 @@ def profile(sim) -> dict:
     fluid = a["kind"] == Kind.FLUID
     if not fluid.any():  # every water particle gone (domain.escape = delete)
         return {k: float("nan") for k in ("z_surface", "p_bottom", "p_bottom_ref", "deep_rel_error",
-                                          "kinetic_energy", "min_fluid_z")}
+                                          "kinetic_energy", "water_rms_speed", "min_fluid_z")}
     top = fluid & (surf == 1) & (a["x"][:, 2] > 0.5 * s.depth)
     z_s = float(a["x"][top, 2].mean()) if top.any() else float(a["x"][fluid, 2].max())
     x = a["x"]
@@ -79,6 +79,8 @@ def profile(sim) -> dict:
     return {"z_surface": z_f, "p_bottom": float(a["p"][bottom].mean()),
             "p_bottom_ref": rho * g * (z_f + 0.5 * d), "deep_rel_error": float(np.mean(rel)),
             "kinetic_energy": 0.5 * rho * d**3 * float(np.sum(a["v"][fluid] ** 2)),
+            # the still water's particle noise (m/s): what a gravel settling through it meets
+            "water_rms_speed": float(np.sqrt(np.mean(np.sum(a["v"][fluid] ** 2, axis=1)))),
             "min_fluid_z": float(x[fluid, 2].min())}
 
 
@@ -95,9 +97,11 @@ def summarize(series, cfg, layout) -> dict:
            "deep_pressure_rel_error": float(series["deep_rel_error"][late].mean()),
            "kinetic_energy_first_half_mean": float(series["kinetic_energy"][~late].mean()),
            "kinetic_energy_second_half_mean": float(series["kinetic_energy"][late].mean()),
+           "water_rms_speed_second_half_mean": float(series["water_rms_speed"][late].mean()),
            "min_fluid_z": float(series["min_fluid_z"].min())}
     out["headline"] = (f"bottom pressure {100 * out['bottom_pressure_rel_error']:+.2f}%, "
-                       f"deep pressure {100 * out['deep_pressure_rel_error']:+.2f}% vs rho g h")
+                       f"deep pressure {100 * out['deep_pressure_rel_error']:+.2f}% vs rho g h, "
+                       f"water RMS speed {out['water_rms_speed_second_half_mean']:.3f} m/s")
     return out
 
 

@@ -189,6 +189,37 @@ def test_gravel_sinks_lands_and_rests(single_drop):
     assert np.linalg.norm(r["v"][0]) < 0.03
 
 
+def test_drag_viscosity_inverts_ferguson_church():
+    # the algebra: drag_viscosity solves the Ferguson & Church velocity for nu, so the round trip
+    # gives the viscosity back to round-off, for every class size and from water to syrup
+    for diam in (0.0248, 0.0496, 0.0788, 0.1074):
+        for nu in (1e-6, 1e-4, 1e-2):
+            w = gravel.terminal_velocity(diam, 2.65, nu)
+            assert math.isclose(gravel.drag_viscosity(w, diam, 2.65), nu, rel_tol=1e-9)
+    # a grain at the law's inviscid limit reads as nu = 0
+    w0 = gravel.terminal_velocity(0.05, 2.65, 0.0)
+    assert abs(gravel.drag_viscosity(w0, 0.05, 2.65)) < 1e-15
+
+
+@pytest.mark.slow
+def test_a_one_particle_grain_settles_near_the_drag_law():
+    from tmps.app import calibrate
+
+    # class 1 at d = 4 cm (D = 4.96 cm, one particle) in the 0.4 m column of tmps calibrate
+    # settling, about 1.6 m of fall
+    r = calibrate.settle(1, 0.04)
+    ratio = r["terminal"] / (r["ferguson_church"] * r["wall_factor"])
+    # it sinks, and not at a free fall's pace: a grain that met no drag would pass the law within
+    # its first 0.2 m and reach over 3x it by the reading window
+    assert 0.0 < ratio < 1.0, r
+    # below 0.3 the drag would be more than twice what a one-particle grain meets now (0.47-0.66 of
+    # the law at d = 2 cm over five falls, docs/method.md): a regression in the drag or the noise
+    assert ratio > 0.3, r
+    # the still water is not still: its particle noise, about 0.24 sqrt(g d) (0.1 m/s at d = 2 cm),
+    # is there and bounded; a blow-up in the making would show here first
+    assert 0.02 < r["water_rms"] < 0.6, r
+
+
 @pytest.mark.slow
 def test_restitution_at_the_calibrated_alpha(single_drop):
     imp = single_drop["impact"]

@@ -292,6 +292,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--classes", default="1,8,32,81", help="gravel classes to drop (comma-separated)")
     p.add_argument("--target", type=float, default=0.5, help="restitution coefficient to reach (the paper: 0.5)")
     p.add_argument("--spacings", default="0.02,0.01", help="settling: particle spacings d (m, comma-separated)")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="settling: falls per class and spacing, each column one spacing wider (default 3)")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     record_args(p)
     p.add_argument("--quick", action="store_true", help="release close to the bed (smoke check)")

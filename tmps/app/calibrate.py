@@ -33,6 +33,7 @@ from tmps.errors import TmpsError
 from tmps.io.records import write_record
 from tmps.simulation import Simulation
 from tmps.solids import gravel
+from tmps.state import Kind
 
 #: gravel class -> preset of scenes/gravel_drop.py
 CLASS_PRESETS = {1: "ci", 8: "class8", 32: "class32", 81: "class81"}
@@ -139,9 +140,11 @@ def wall_factor(diameter: float, width: float, w: float, nu: float) -> float:
 WINDOW, STEADY = 0.35, 0.05
 #: extra fall (m) before the reading window: the column's start-up swing
 RUN_IN = 0.4
+#: simulated time between samples of the water's RMS speed during a fall (s)
+NOISE_EVERY = 0.05
 
 
-def settle(cls: int, spacing: float, over: list[dict] | None = None) -> dict:
+def settle(cls: int, spacing: float, over: list[dict] | None = None, widen: int = 0) -> dict:
     """One gravel settling in a still-water column tall enough to reach its terminal velocity.
 
     The release height is 1.5 w^2 / g' + 8 D + ``RUN_IN`` (w from Ferguson & Church, g' = g (s - 1)
@@ -151,7 +154,11 @@ def settle(cls: int, spacing: float, over: list[dict] | None = None) -> dict:
     column is 5 D wide (at least 10 spacings); the run stops when the gravel's lowest particle is
     within one D of the bed. The terminal velocity is the mean sinking speed (a straight-line fit
     of the centroid's height against time) over the last ``WINDOW`` of the fall; the fit over the
-    ``WINDOW`` before it says whether the speed had levelled off."""
+    ``WINDOW`` before it says whether the speed had levelled off. ``widen`` adds that many spacings
+    to the column's side, which moves the grain by half a spacing against the water's lattice per
+    spacing added: repeats that differ so are independent falls. The water's RMS speed is sampled
+    every ``NOISE_EVERY`` s of the fall: in still water it is the particle noise the grain falls
+    through (``water_rms``)."""
     sc = scene.load("gravel_drop")
     probe = sc.config("ci", [{"numerics": {"spacing": spacing}, "scene": {"cls": cls}}] + (over or []))
     diam = gravel.nominal_diameter(cls, spacing)
@@ -161,13 +168,14 @@ def settle(cls: int, spacing: float, over: list[dict] | None = None) -> dict:
     release = 1.5 * ws ** 2 / (g * (s - 1.0) / (s + 0.5)) + 8.0 * diam + RUN_IN
     depth = release + 2.0 * diam + 4.0 * spacing
     cfg = sc.config("ci", [{"numerics": {"spacing": spacing},
-                            "scene": {"cls": cls, "depth": depth, "release_height": release, "width_diameters": 5.0,
-                                      "min_width": 10 * spacing, "freeboard": 0.1, "erodible": False,
+                            "scene": {"cls": cls, "depth": depth, "release_height": release,
+                                      "width_diameters": 5.0 + widen * spacing / diam,
+                                      "min_width": (10 + widen) * spacing, "freeboard": 0.1, "erodible": False,
                                       "spill": True},
                             "run": {"t_end": 20.0 * release / ws + 1.0}}] + (over or []))
     layout = sc.build(cfg)
     t0 = time.perf_counter()
-    rows = []
+    rows, noise, sample = [], [], NOISE_EVERY
     with Simulation(cfg, layout) as sim:
         z0 = float(sim.bodies.state.c[0][2])
         low = z0 - release  # the centroid's height when its lowest particle is on the bed
@@ -175,6 +183,11 @@ def settle(cls: int, spacing: float, over: list[dict] | None = None) -> dict:
             sim.advance()
             z = float(sim.bodies.state.c[0][2])
             rows.append((sim.t, z))
+            if sim.t >= sample:
+                sample += NOISE_EVERY
+                a = sim.particles.to_numpy(("v", "kind"))
+                v = a["v"][a["kind"] == int(Kind.FLUID)]
+                noise.append((z, float(np.sqrt(np.mean(np.sum(v * v, axis=1))))))
             if z - low < diam:
                 break
         n, steps = sim.particles.n, sim.step
@@ -184,38 +197,60 @@ def settle(cls: int, spacing: float, over: list[dict] | None = None) -> dict:
     before = (fallen >= 1.0 - 2 * WINDOW) & ~late
     w_late = -np.polyfit(t[late], z[late], 1)[0] if late.sum() > 2 else float("nan")
     w_before = -np.polyfit(t[before], z[before], 1)[0] if before.sum() > 2 else float("nan")
+    z_read = z0 - (1.0 - WINDOW) * (z0 - z[-1])  # the reading window's top
+    in_window = [u for zz, u in noise if zz <= z_read]
     side = layout.extra["side"]
     return {"cls": cls, "spacing": spacing, "diameter": diam, "particles": n, "steps": steps, "side": side,
             "wall_factor": wall_factor(diam, side, ws, nu),
             "fall": float(z0 - z[-1]), "terminal": float(w_late), "before": float(w_before),
             "steady": bool(abs(w_before / w_late - 1.0) <= STEADY), "ferguson_church": ws,
-            "cheng": float(cheng_velocity(diam, s, nu, g)), "wall": time.perf_counter() - t0}
+            "cheng": float(cheng_velocity(diam, s, nu, g)), "wall": time.perf_counter() - t0,
+            "water_rms": float(np.mean(in_window)) if in_window else float("nan")}
 
 
 def settling(args) -> int:
-    """``tmps calibrate settling``: terminal velocity per class and spacing against two drag laws."""
+    """``tmps calibrate settling``: terminal velocity per class and spacing against two drag laws,
+    the mean and spread of ``--repeats`` falls (each in a column one spacing wider than the last)."""
+    if args.repeats < 1:
+        raise TmpsError(f"--repeats {args.repeats}: must be at least 1")
     backend.init(args.arch, "f64")
+    s_ratio = scene.load("gravel_drop").config("ci", []).solid.density_ratio
     classes = [int(c) for c in args.classes.split(",")]
     spacings = [float(v) for v in args.spacings.split(",")]
-    lines = ["| class | d (cm) | D (cm) | D/d | particles | fall (m) | terminal (m/s) | the window before (m/s) "
-             "| Ferguson & Church (m/s) | gap | Cheng (m/s) | gap | F&C in the column (m/s) | gap | wall (s) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| class | d (cm) | D (cm) | D/d | particles | falls | terminal (m/s) | spread (m/s) "
+             "| water RMS speed (m/s) | Ferguson & Church (m/s) | gap | Cheng (m/s) | gap "
+             "| F&C in the column (m/s) | gap | F&C's nu at it (m^2/s) | nu / (water RMS d) | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for d in spacings:
         for cls in classes:
-            r = settle(cls, d)
-            print(f"class {cls} d {d:g} m: {r['terminal']:.3f} m/s (before {r['before']:.3f}), Ferguson & Church "
-                  f"{r['ferguson_church']:.3f}, Cheng {r['cheng']:.3f} m/s; {r['wall']:.0f} s", flush=True)
-            steady = "" if r["steady"] else " (not steady)"
-            lines.append(f"| {cls} | {100 * d:g} | {100 * r['diameter']:.2f} | {r['diameter'] / d:.2f} | {r['particles']} "
-                         f"| {r['fall']:.2f} | {r['terminal']:.3f}{steady} | {r['before']:.3f} | {r['ferguson_church']:.3f} "
-                         f"| {100 * (r['terminal'] / r['ferguson_church'] - 1):+.0f} % | {r['cheng']:.3f} "
-                         f"| {100 * (r['terminal'] / r['cheng'] - 1):+.0f} % | {r['ferguson_church'] * r['wall_factor']:.3f} "
-                         f"| {100 * (r['terminal'] / (r['ferguson_church'] * r['wall_factor']) - 1):+.0f} % "
-                         f"| {r['wall']:.0f} |")
-    lines += ["", f"Still water, a column 5 D wide; terminal: the mean sinking speed over the last {WINDOW:.0%} of the "
-              f"fall (not steady: it differs by more than {STEADY:.0%} from the {WINDOW:.0%} before). Drag laws for "
-              "natural grains: Ferguson & Church (2004, C1 = 18, C2 = 1), Cheng (1997); in the column: Ferguson & "
-              "Church times Di Felice's (1996) wall factor for D / W = 0.2."]
+            falls = [settle(cls, d, widen=k) for k in range(args.repeats)]
+            for r in falls:
+                print(f"class {cls} d {d:g} m, side {r['side']:.2f} m: {r['terminal']:.3f} m/s (before "
+                      f"{r['before']:.3f}), water {r['water_rms']:.3f} m/s RMS, Ferguson & Church "
+                      f"{r['ferguson_church']:.3f} m/s; {r['wall']:.0f} s", flush=True)
+            r = falls[0]
+            w = np.array([f["terminal"] for f in falls])
+            mean, spread = float(w.mean()), float(w.std(ddof=1)) if len(w) > 1 else float("nan")
+            column = float(np.mean([f["ferguson_church"] * f["wall_factor"] for f in falls]))
+            noise = float(np.mean([f["water_rms"] for f in falls]))
+            # the viscosity at which the law, times the column's wall factor, gives the mean speed
+            nu_fit = gravel.drag_viscosity(mean / r["wall_factor"], r["diameter"], s_ratio)
+            steady = "" if all(f["steady"] for f in falls) else " (not all steady)"
+            lines.append(f"| {cls} | {100 * d:g} | {100 * r['diameter']:.2f} | {r['diameter'] / d:.2f} "
+                         f"| {r['particles']} | {len(falls)} | {mean:.3f}{steady} | {spread:.3f} "
+                         f"| {noise:.3f} | {r['ferguson_church']:.3f} "
+                         f"| {100 * (mean / r['ferguson_church'] - 1):+.0f} % | {r['cheng']:.3f} "
+                         f"| {100 * (mean / r['cheng'] - 1):+.0f} % | {column:.3f} "
+                         f"| {100 * (mean / column - 1):+.0f} % | {nu_fit:.2e} | {nu_fit / (noise * d):.2f} "
+                         f"| {sum(f['wall'] for f in falls):.0f} |")
+    lines += ["", f"Still water, a column 5 D wide (at least 10 d; each repeat one spacing wider); terminal: the "
+              f"mean over the falls of the sinking speed over the last {WINDOW:.0%} of each fall (not steady: it "
+              f"differs by more than {STEADY:.0%} from the {WINDOW:.0%} before); spread: the falls' standard "
+              "deviation; water RMS speed: the still water's particle noise over the reading window. Drag laws "
+              "for natural grains: Ferguson & Church (2004, C1 = 18, C2 = 1), Cheng (1997); in the column: "
+              "Ferguson & Church times Di Felice's (1996) wall factor; F&C's nu at it: the viscosity at which "
+              "that gives the measured speed (a grain falling through the particle noise as through a more "
+              "viscous fluid), and its ratio to the noise's RMS speed times the spacing."]
     results, summary = ("runs/bench/records", None) if args.quick else (args.results, args.summary)
     write_record("calibrate_settling", "Settling velocity of gravel in still water against drag laws",
                  lines, args.arch, results, summary)

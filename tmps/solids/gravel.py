@@ -98,6 +98,15 @@ def terminal_velocity(diameter: float, s: float, nu: float, g: float = 9.81,
     return rg * diameter ** 2 / (c1 * nu + math.sqrt(0.75 * c2 * rg * diameter ** 3))
 
 
+def drag_viscosity(w: float, diameter: float, s: float, g: float = 9.81,
+                   c1: float = 18.0, c2: float = 1.0) -> float:
+    """The kinematic viscosity at which :func:`terminal_velocity` is ``w``: Ferguson & Church
+    solved for nu. A grain that sinks slower than the law at water's viscosity reads as sinking in
+    a more viscous fluid; negative where it sinks faster than the law's inviscid limit."""
+    rg = (s - 1.0) * g
+    return (rg * diameter ** 2 / w - math.sqrt(0.75 * c2 * rg * diameter ** 3)) / c1
+
+
 @dataclass
 class BodySpec:
     """One gravel to create: its class, its particles' offsets (metres, body frame, centred on the
