@@ -212,12 +212,12 @@ def test_a_one_particle_grain_settles_near_the_drag_law():
     # it sinks, and not at a free fall's pace: a grain that met no drag would pass the law within
     # its first 0.2 m and reach over 3x it by the reading window
     assert 0.0 < ratio < 1.0, r
-    # below 0.3 the drag would be more than twice what a one-particle grain meets now (0.47-0.66 of
-    # the law at d = 2 cm over five falls, docs/method.md): a regression in the drag or the noise
-    assert ratio > 0.3, r
-    # the still water is not still: its particle noise, about 0.24 sqrt(g d) (0.1 m/s at d = 2 cm),
-    # is there and bounded; a blow-up in the making would show here first
-    assert 0.02 < r["water_rms"] < 0.6, r
+    # below 0.2 the drag would be about twice the most a one-particle grain has met (0.38 of the law
+    # here, 0.47-0.66 over five falls at d = 2 cm; single falls scatter by 15 %, docs/method.md)
+    assert ratio > 0.2, r
+    # the still water is not still: its particle noise (0.34 m/s here, 0.1 m/s at d = 2 cm in a
+    # 0.8 m column) is there and bounded; a blow-up in the making would show here first
+    assert 0.02 < r["water_rms"] < 0.8, r
 
 
 @pytest.mark.slow

@@ -294,6 +294,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--spacings", default="0.02,0.01", help="settling: particle spacings d (m, comma-separated)")
     p.add_argument("--repeats", type=int, default=3,
                    help="settling: falls per class and spacing, each column one spacing wider (default 3)")
+    p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="settling: override one parameter of every fall, e.g. --set numerics.dt_max=5e-4 "
+                        "(repeatable)")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     record_args(p)
     p.add_argument("--quick", action="store_true", help="release close to the bed (smoke check)")

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tmps import backend
+from tmps import backend, config
 from tmps.app import scene
 from tmps.errors import TmpsError
 from tmps.io.records import write_record
@@ -213,6 +213,7 @@ def settling(args) -> int:
     the mean and spread of ``--repeats`` falls (each in a column one spacing wider than the last)."""
     if args.repeats < 1:
         raise TmpsError(f"--repeats {args.repeats}: must be at least 1")
+    over = [config.parse_assignment(a) for a in (args.set or [])]  # a bad key: one line at the first config
     backend.init(args.arch, "f64")
     s_ratio = scene.load("gravel_drop").config("ci", []).solid.density_ratio
     classes = [int(c) for c in args.classes.split(",")]
@@ -223,7 +224,7 @@ def settling(args) -> int:
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for d in spacings:
         for cls in classes:
-            falls = [settle(cls, d, widen=k) for k in range(args.repeats)]
+            falls = [settle(cls, d, over, widen=k) for k in range(args.repeats)]
             for r in falls:
                 print(f"class {cls} d {d:g} m, side {r['side']:.2f} m: {r['terminal']:.3f} m/s (before "
                       f"{r['before']:.3f}), water {r['water_rms']:.3f} m/s RMS, Ferguson & Church "
