@@ -232,10 +232,11 @@ def settling(args) -> int:
             r = falls[0]
             w = np.array([f["terminal"] for f in falls])
             mean, spread = float(w.mean()), float(w.std(ddof=1)) if len(w) > 1 else float("nan")
-            column = float(np.mean([f["ferguson_church"] * f["wall_factor"] for f in falls]))
+            factor = float(np.mean([f["wall_factor"] for f in falls]))
+            column = r["ferguson_church"] * factor
             noise = float(np.mean([f["water_rms"] for f in falls]))
             # the viscosity at which the law, times the column's wall factor, gives the mean speed
-            nu_fit = gravel.drag_viscosity(mean / r["wall_factor"], r["diameter"], s_ratio)
+            nu_fit = gravel.drag_viscosity(mean / factor, r["diameter"], s_ratio)
             steady = "" if all(f["steady"] for f in falls) else " (not all steady)"
             lines.append(f"| {cls} | {100 * d:g} | {100 * r['diameter']:.2f} | {r['diameter'] / d:.2f} "
                          f"| {r['particles']} | {len(falls)} | {mean:.3f}{steady} | {spread:.3f} "
@@ -250,8 +251,8 @@ def settling(args) -> int:
               "deviation; water RMS speed: the still water's particle noise over the reading window. Drag laws "
               "for natural grains: Ferguson & Church (2004, C1 = 18, C2 = 1), Cheng (1997); in the column: "
               "Ferguson & Church times Di Felice's (1996) wall factor; F&C's nu at it: the viscosity at which "
-              "that gives the measured speed (a grain falling through the particle noise as through a more "
-              "viscous fluid), and its ratio to the noise's RMS speed times the spacing."]
+              "that gives the measured speed (the deficit read as a viscosity), and its ratio to the noise's RMS "
+              "speed times the spacing (a constant ratio would make the noise an eddy viscosity)."]
     results, summary = ("runs/bench/records", None) if args.quick else (args.results, args.summary)
     write_record("calibrate_settling", "Settling velocity of gravel in still water against drag laws",
                  lines, args.arch, results, summary)
