@@ -73,14 +73,15 @@ def profile(sim) -> dict:
     inner = (x[:, 0] > 2 * d) & (x[:, 0] < s.length - 2 * d) & (x[:, 1] > 2 * d) & (x[:, 1] < s.length - 2 * d)
     bottom = (a["kind"] == Kind.WALL) & inner & (np.abs(x[:, 2] + 0.5 * d) < 0.1 * d)
     z_f = z_s + 0.5 * d
+    vv = float(np.sum(a["v"][fluid] ** 2))  # sum of the water's squared speeds
     h = z_f - x[:, 2]
     deep = fluid & (h > s.deep * d)
     rel = a["p"][deep] / (rho * g * h[deep]) - 1.0
     return {"z_surface": z_f, "p_bottom": float(a["p"][bottom].mean()),
             "p_bottom_ref": rho * g * (z_f + 0.5 * d), "deep_rel_error": float(np.mean(rel)),
-            "kinetic_energy": 0.5 * rho * d**3 * float(np.sum(a["v"][fluid] ** 2)),
+            "kinetic_energy": 0.5 * rho * d**3 * vv,
             # the still water's particle noise (m/s): what a gravel settling through it meets
-            "water_rms_speed": float(np.sqrt(np.mean(np.sum(a["v"][fluid] ** 2, axis=1)))),
+            "water_rms_speed": float(np.sqrt(vv / int(fluid.sum()))),
             "min_fluid_z": float(x[fluid, 2].min())}
 
 

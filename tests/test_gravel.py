@@ -209,8 +209,9 @@ def test_a_one_particle_grain_settles_near_the_drag_law():
     # settling, about 1.6 m of fall
     r = calibrate.settle(1, 0.04)
     ratio = r["terminal"] / (r["ferguson_church"] * r["wall_factor"])
-    # it sinks, and not at a free fall's pace: a grain that met no drag would pass the law within
-    # its first 0.2 m and reach over 3x it by the reading window
+    # it sinks, and not at a free fall's pace: a grain that met no drag (g' = 5.1 m/s^2 with its
+    # buoyancy and added mass) would pass the law within its first 0.2 m and reach about 2.7x it
+    # by the reading window
     assert 0.0 < ratio < 1.0, r
     # below 0.2 the drag would be about twice the most a one-particle grain has met (0.38 of the law
     # here, 0.47-0.66 over five falls at d = 2 cm; single falls scatter by 15 %, docs/method.md)

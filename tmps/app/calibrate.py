@@ -204,7 +204,7 @@ def settle(cls: int, spacing: float, over: list[dict] | None = None, widen: int 
             "wall_factor": wall_factor(diam, side, ws, nu),
             "fall": float(z0 - z[-1]), "terminal": float(w_late), "before": float(w_before),
             "steady": bool(abs(w_before / w_late - 1.0) <= STEADY), "ferguson_church": ws,
-            "cheng": float(cheng_velocity(diam, s, nu, g)), "wall": time.perf_counter() - t0,
+            "cheng": float(cheng_velocity(diam, s, nu, g)), "density_ratio": s, "wall": time.perf_counter() - t0,
             "water_rms": float(np.mean(in_window)) if in_window else float("nan")}
 
 
@@ -215,7 +215,6 @@ def settling(args) -> int:
         raise TmpsError(f"--repeats {args.repeats}: must be at least 1")
     over = [config.parse_assignment(a) for a in (args.set or [])]  # a bad key: one line at the first config
     backend.init(args.arch, "f64")
-    s_ratio = scene.load("gravel_drop").config("ci", []).solid.density_ratio
     classes = [int(c) for c in args.classes.split(",")]
     spacings = [float(v) for v in args.spacings.split(",")]
     lines = ["| class | d (cm) | D (cm) | D/d | particles | falls | terminal (m/s) | spread (m/s) "
@@ -236,7 +235,7 @@ def settling(args) -> int:
             column = r["ferguson_church"] * factor
             noise = float(np.mean([f["water_rms"] for f in falls]))
             # the viscosity at which the law, times the column's wall factor, gives the mean speed
-            nu_fit = gravel.drag_viscosity(mean / factor, r["diameter"], s_ratio)
+            nu_fit = gravel.drag_viscosity(mean / factor, r["diameter"], r["density_ratio"])
             steady = "" if all(f["steady"] for f in falls) else " (not all steady)"
             lines.append(f"| {cls} | {100 * d:g} | {100 * r['diameter']:.2f} | {r['diameter'] / d:.2f} "
                          f"| {r['particles']} | {len(falls)} | {mean:.3f}{steady} | {spread:.3f} "
