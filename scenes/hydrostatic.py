@@ -66,7 +66,8 @@ def profile(sim) -> dict:
     fluid = a["kind"] == Kind.FLUID
     if not fluid.any():  # every water particle gone (domain.escape = delete)
         return {k: float("nan") for k in ("z_surface", "p_bottom", "p_bottom_ref", "deep_rel_error",
-                                          "kinetic_energy", "water_rms_speed", "min_fluid_z")}
+                                          "kinetic_energy", "water_rms_speed", "water_rms_layer_vz",
+                                          "water_rms_residual", "water_rms_top", "min_fluid_z")}
     top = fluid & (surf == 1) & (a["x"][:, 2] > 0.5 * s.depth)
     z_s = float(a["x"][top, 2].mean()) if top.any() else float(a["x"][fluid, 2].max())
     x = a["x"]
@@ -77,12 +78,32 @@ def profile(sim) -> dict:
     h = z_f - x[:, 2]
     deep = fluid & (h > s.deep * d)
     rel = a["p"][deep] / (rho * g * h[deep]) - 1.0
+    noise = _noise_split(x[fluid], a["v"][fluid], d)
     return {"z_surface": z_f, "p_bottom": float(a["p"][bottom].mean()),
             "p_bottom_ref": rho * g * (z_f + 0.5 * d), "deep_rel_error": float(np.mean(rel)),
             "kinetic_energy": 0.5 * rho * d**3 * vv,
             # the still water's particle noise (m/s): what a gravel settling through it meets
-            "water_rms_speed": float(np.sqrt(vv / int(fluid.sum()))),
+            "water_rms_speed": float(np.sqrt(vv / int(fluid.sum()))), **noise,
             "min_fluid_z": float(x[fluid, 2].min())}
+
+
+def _noise_split(x: np.ndarray, v: np.ndarray, d: float) -> dict:
+    """The water's speed split into the column's motion and the particles' own.
+
+    water_rms_layer_vz: RMS over the particles of their layer's mean vertical velocity (layers
+    one spacing thick): the column breathing as a whole (the compressibility's swing).
+    water_rms_residual: RMS of what is left, |v - (0, 0, layer mean)|: particle-scale noise.
+    water_rms_top: RMS speed of the top three layers, where the noise is largest."""
+    z = x[:, 2]
+    layer = np.rint((z - z.min()) / d).astype(int)
+    count = np.bincount(layer)
+    vz_layer = (np.bincount(layer, v[:, 2]) / np.maximum(count, 1))[layer]
+    resid = v.copy()
+    resid[:, 2] -= vz_layer
+    top = z > z.max() - 3 * d
+    return {"water_rms_layer_vz": float(np.sqrt(np.mean(vz_layer ** 2))),
+            "water_rms_residual": float(np.sqrt(np.mean(np.sum(resid ** 2, axis=1)))),
+            "water_rms_top": float(np.sqrt(np.mean(np.sum(v[top] ** 2, axis=1))))}
 
 
 def measure(sim) -> dict:
@@ -99,10 +120,14 @@ def summarize(series, cfg, layout) -> dict:
            "kinetic_energy_first_half_mean": float(series["kinetic_energy"][~late].mean()),
            "kinetic_energy_second_half_mean": float(series["kinetic_energy"][late].mean()),
            "water_rms_speed_second_half_mean": float(series["water_rms_speed"][late].mean()),
+           "water_rms_layer_vz_second_half_mean": float(series["water_rms_layer_vz"][late].mean()),
+           "water_rms_residual_second_half_mean": float(series["water_rms_residual"][late].mean()),
+           "water_rms_top_second_half_mean": float(series["water_rms_top"][late].mean()),
            "min_fluid_z": float(series["min_fluid_z"].min())}
     out["headline"] = (f"bottom pressure {100 * out['bottom_pressure_rel_error']:+.2f}%, "
                        f"deep pressure {100 * out['deep_pressure_rel_error']:+.2f}% vs rho g h, "
-                       f"water RMS speed {out['water_rms_speed_second_half_mean']:.3f} m/s")
+                       f"water RMS speed {out['water_rms_speed_second_half_mean']:.3f} m/s "
+                       f"({out['water_rms_residual_second_half_mean']:.3f} m/s of it the particles' own)")
     return out
 
 

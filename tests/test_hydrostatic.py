@@ -117,3 +117,23 @@ def test_kinetic_energy_does_not_grow(settled):
     mass = s["cfg"].fluid.density * s["d"] ** 3 * np.sum(s["kind"] == Kind.FLUID)
     v_rms = np.sqrt(2 * ke[2 * third:].max() / mass)
     assert v_rms < 0.10 * np.sqrt(9.81 * s["cfg"].scene.depth), f"v_rms = {v_rms:.3f} m/s"
+
+
+def test_the_noise_split_separates_the_column_motion_from_the_particles_own():
+    """Reference values on a synthetic 4-layer column (no simulation): a uniform sinking is all
+    column motion; a horizontal shake, or opposite vertical speeds within one layer, is all the
+    particles' own. Bounds: round-off."""
+    split = scene.load("hydrostatic").module._noise_split
+    d = 0.02
+    g = np.stack(np.meshgrid(np.arange(4), np.arange(4), np.arange(4), indexing="ij"), -1).reshape(-1, 3)
+    x = g * d + 1e-3 * d  # off the rounding boundary
+    sink = np.tile([0.0, 0.0, -0.3], (len(x), 1))
+    r = split(x, sink, d)
+    assert abs(r["water_rms_layer_vz"] - 0.3) < 1e-12 and r["water_rms_residual"] < 1e-12
+    shake = np.zeros_like(x)
+    shake[:, 0] = np.where(g[:, 0] % 2, 0.1, -0.1)
+    shake[:, 2] = np.where(g[:, 1] % 2, 0.2, -0.2)  # each layer holds both signs equally
+    r = split(x, shake, d)
+    assert r["water_rms_layer_vz"] < 1e-12
+    assert abs(r["water_rms_residual"] - np.sqrt(0.1 ** 2 + 0.2 ** 2)) < 1e-12
+    assert abs(r["water_rms_top"] - np.sqrt(0.1 ** 2 + 0.2 ** 2)) < 1e-12

@@ -48,6 +48,10 @@ class Physics:
                               doc="the walls in the viscous term: no_slip (their velocity enters the Laplacian, "
                               "K&O) or slip (left out of it: no wall shear, as SPlisHSPlasH with no boundary "
                               "viscosity)")
+    turbulence: str = param("none", choices=("none", "sps"),
+                            doc="none, or sps: Gotoh, Shibahara & Sakai's (2001) sub-particle-scale eddy "
+                            "viscosity nu_t = (C_s d)^2 |S| added to nu in the viscous term (Smagorinsky)")
+    smagorinsky: float = param(0.12, "", 0.0, 1.0, doc="C_s of physics.turbulence = sps")
 
 
 @dataclass(frozen=True)

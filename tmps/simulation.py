@@ -390,8 +390,11 @@ class Simulation:
             out["feeder"] = self.feeder.state()
         return out
 
-    def next_dt(self, vmax: float, amax: float = 0.0) -> float:
+    def next_dt(self, vmax: float, amax: float = 0.0, nu_t: float = 0.0) -> float:
         """min(dt_max, C d / u_max, viscous limit, body-force limit, k_p sqrt(d / a_p)).
+
+        ``nu_t``: the last step's largest SPS eddy viscosity (``physics.turbulence = sps``); the
+        viscous limit is then k d^2 / (nu + nu_t).
 
         ``amax`` (a_p): the water's largest pressure acceleration in the last step. The Courant
         limit reads the last step's speeds; where the water hits a wall its pressure acceleration
@@ -401,6 +404,8 @@ class Simulation:
         (``numerics.pressure_number``)."""
         num, d = self.cfg.numerics, self.derived
         dt = min(num.dt_max, d.dt_visc, d.dt_force)
+        if nu_t > 0:
+            dt = min(dt, num.viscous_number * d.d ** 2 / (self.cfg.fluid.viscosity + nu_t))
         if vmax > 0:
             dt = min(dt, num.courant * d.d / vmax)
         if amax > 0 and num.pressure_number > 0:

@@ -88,13 +88,14 @@ class Particles:
         self.surface = ti.field(ti.i32)    # 1: free-surface particle (p = 0)
         self.acc = ti.Vector.field(3, float)  # explicit acceleration / pressure gradient scratch
         self.dv = ti.Vector.field(3, float)   # velocity change of the collision stage
+        self.nu_t = ti.field(float)        # SPS eddy viscosity of the step (physics.turbulence = sps)
         self.nd_sorted = ti.field(float)   # sort twins of nd and surface
         self.surface_sorted = ti.field(ti.i32)
         self.x_built = ti.Vector.field(3, float)  # position at the last neighbour-list build
         self.cell = ti.field(ti.i32)       # cell of the particle at the last sort
         self.rank = ti.field(ti.i32)       # sort scratch: the slot it took in its cell's block (atomic order)
         place_soa(fb, self.capacity, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
-        place_soa(fb, self.capacity, self.nd, self.surface, self.acc, self.dv, self.cell, self.rank,
+        place_soa(fb, self.capacity, self.nd, self.surface, self.acc, self.dv, self.nu_t, self.cell, self.rank,
                   self.nd_sorted, self.surface_sorted, self.x_built)
         self.keep = ti.field(ti.i32)       # compaction: 1 keeps the particle
         self.slot = ti.field(ti.i32)       # compaction: exclusive scan of keep

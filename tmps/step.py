@@ -46,10 +46,15 @@ def advance(sim, timers: dict | None = None) -> dict:
     mixed = num.source == "mixed"
     sim.refresh_neighbors()                                          # Verlet list: rebuilt if one moved > skin/2
     mark("neighbours")
+    sps, nu_t = sim.cfg.physics.turbulence == "sps", 0.0
+    if sps:
+        nu_t = ops.eddy_viscosity(p.n, p.dyn, p.info, nl.rows, d.re_n, d.n0,
+                                  (sim.cfg.physics.smagorinsky * d.d) ** 2, p.nu_t)  # SPS: nu_t = (C_s d)^2 |S| at u^n
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, d.re_lap,
                           nu * d.lap_coef, g, dt, p.acc, mixed, d.re_n, d.n0,
                           num.surface_threshold, d.count_min, p.nd, p.surface,
-                          ops.VISCOUS_WALLS[sim.cfg.physics.viscous_wall])  # u* = u + dt(nu lap u + g); x* += dt u*; n^k
+                          ops.VISCOUS_WALLS[sim.cfg.physics.viscous_wall],
+                          sps, 0.5 * d.lap_coef, p.nu_t)              # u* = u + dt((nu + nu_t) lap u + g); x* += dt u*; n^k
     mark("explicit")
     if num.collision_distance > 0:
         sim.refresh_neighbors(near_reach=num.collision_distance * d.d)  # at x*, for the collision's short radius only
@@ -117,10 +122,10 @@ def advance(sim, timers: dict | None = None) -> dict:
         sim.escape()                                                 # delete and book what left the box
         vmax, bad, out = ops.health(p.n, p.dyn, p.info, f64x3(*sim.lo), f64x3(*sim.hi))
     info = {"step": sim.step, "t": sim.t, "dt": dt, "cg_iterations": it, "cg_residual": res,
-            "vmax": float(vmax), "courant": float(vmax) * dt / d.d, "amax": float(amax)}
+            "vmax": float(vmax), "courant": float(vmax) * dt / d.d, "amax": float(amax), "nu_t_max": float(nu_t)}
     sim.last = info
     _guard(sim, info, int(bad), int(out))                            # NaN, escape, CG, Courant
-    sim.dt = sim.next_dt(float(vmax), float(amax))                   # CFL / viscous / force / pressure limits
+    sim.dt = sim.next_dt(float(vmax), float(amax), float(nu_t))      # CFL / viscous / force / pressure limits
     mark("guards")
     return info
 

@@ -223,6 +223,13 @@ TRADEOFF_PEER = [("d 10 mm (the dam break's defaults: the fast set)", None),
                   "nu 1e-3 (the viscosity scan's best)",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 1e-3}}),
+                 # the fast set with Gotoh et al.'s (2001) SPS eddy viscosity at Lilly's (1967) C_s = 0.17 (the
+                 # scan 0.12 / 0.15 / 0.17 / 0.2 read 10.2 / 10.0 / 9.5 / 8.8 %): a turbulence closure, not a
+                 # fitted nu; it slows the front by the wall's shear, and the same shear deepens the channel
+                 # (docs/speed.md, "SPS eddy viscosity")
+                 ("d 10 mm, the dam break's defaults with SPS eddy viscosity (C_s 0.17)",
+                  {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
+                   "fluid": {"viscosity": 0.0}, "physics": {"turbulence": "sps", "smagorinsky": 0.17}}),
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), gamma 0.1",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.0}}),
@@ -283,7 +290,7 @@ DFSPH_AKINCI = [("SPlisHSPlasH DFSPH, its dam break's settings, Akinci walls, dt
 #: the tmps rows run beside them unless ``--only`` names others: the dam break at its own defaults
 #: (the fast set, inviscid), at the global defaults, and the fast set at the viscosity scan's best
 DFSPH_TMPS = ["=d 10 mm (the dam break's defaults: the fast set)", "=d 10 mm (global defaults)",
-              "nu 1e-3 (the viscosity scan's best)"]
+              "nu 1e-3 (the viscosity scan's best)", "SPS eddy viscosity (C_s 0.17)"]
 
 
 #: (label, overrides by section) of ``tmps bench pressure``: the resting tank's instantaneous

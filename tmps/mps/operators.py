@@ -113,13 +113,52 @@ def _in_laplacian(info, i, j, slip: ti.template()):
 
 
 @ti.kernel
+def eddy_viscosity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), re_n: float,
+                   n0: float, csd2: float, nu_t: ti.template()) -> ti.f64:
+    """Sub-particle-scale eddy viscosity of the water (Gotoh, Shibahara & Sakai 2001; Smagorinsky):
+    nu_t,i = (C_s d)^2 |S_i|, |S| = sqrt(2 S:S), S the symmetric part of the MPS velocity gradient
+    (D0 / n0) sum_j (u_j - u_i) r_ij^T / r^2 w_ij over the water, wall and gravel neighbours within
+    re_density (the walls' zero velocity gives the shear at a no-slip wall). ``csd2`` = (C_s d)^2.
+    Walls and gravel particles get 0 (a rigid body has no strain of its own). Returns max nu_t,
+    for the viscous limit on the next step."""
+    re2 = re_n * re_n
+    top = 0.0
+    for k_ in range(n):
+        i = spread(k_, n)  # deal the blocks round the threads
+        nt = 0.0
+        if info[i].kind == FLUID:
+            xi = dyn[i].x
+            vi = dyn[i].v
+            grad = ti.Matrix.zero(float, 3, 3)
+            for k in range(rows.start[i], rows.near_end[i]):
+                j = rows.j[k]
+                if in_solve(info[j].kind):
+                    rij = dyn[j].x - xi
+                    r2 = rij.norm_sqr()
+                    if r2 < re2:
+                        w = weight_sq(r2, re_n)
+                        if w > 0.0:
+                            grad += (dyn[j].v - vi).outer_product(rij) * (w / r2)
+            grad *= 3.0 / n0
+            strain = 0.5 * (grad + grad.transpose())
+            nt = csd2 * ti.sqrt(2.0 * (strain * strain).sum())
+            ti.atomic_max(top, nt)
+        nu_t[i] = nt
+    return top
+
+
+@ti.kernel
 def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
                       dt: float, acc: ti.template(), density: ti.template(), re_n: float, n0: float, beta: float,
-                      count_min: float, nd: ti.template(), surface: ti.template(), slip: ti.template()):
+                      count_min: float, nd: ti.template(), surface: ti.template(), slip: ti.template(),
+                      eddy: ti.template(), eddy_coef: float, nu_t: ti.template()):
     """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid and solid).
 
     ``visc_coef`` = nu * 2 D0 / (n0 lambda). Wall velocities (zero) enter the
-    Laplacian, giving the no-slip wall of K&O; with ``slip`` (``physics.viscous_wall
+    Laplacian, giving the no-slip wall of K&O. With ``eddy`` (``physics.turbulence = sps``) the
+    pair term also carries the eddy viscosity, ``eddy_coef`` (nu_t,i + nu_t,j) (u_j - u_i) w_ij with
+    ``eddy_coef`` = (2 D0 / (n0 lambda)) / 2: the pair's mean nu_t, the same on both sides, so the
+    viscous forces stay equal and opposite. With ``slip`` (``physics.viscous_wall
     = slip``) wall particles are left out of it, so a wall exerts no shear (the
     viscous sum of SPlisHSPlasH's "Standard" viscosity with its default boundary
     viscosity 0). Pairs inside one gravel are
@@ -144,7 +183,11 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
         if moving(ki):
             vi = dyn[i].v
             lap = ti.Vector([0.0, 0.0, 0.0])
-            if visc_coef != 0.0:  # an inviscid run (nu = 0) skips the pair loop
+            lap_t = ti.Vector([0.0, 0.0, 0.0])
+            pairs = visc_coef != 0.0  # an inviscid run (nu = 0, no SPS) skips the pair loop
+            if ti.static(eddy):
+                pairs = True
+            if pairs:
                 k_far = rows.start[i]
                 if ti.static(density):  # the near part: both sums; the far part lies beyond re_n
                     k_far = rows.near_end[i]
@@ -155,14 +198,20 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
                         s += w
                         c += ti.select(w > 0.0, 1, 0)
                         if _in_laplacian(info, i, j, slip):
-                            lap += (dyn[j].v - vi) * weight_sq(r2, re_lap)
+                            term = (dyn[j].v - vi) * weight_sq(r2, re_lap)
+                            lap += term
+                            if ti.static(eddy):
+                                lap_t += term * (nu_t[i] + nu_t[j])
                 for k in range(k_far, rows.end[i]):
                     j = rows.j[k]
                     if _in_laplacian(info, i, j, slip):
-                        lap += (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
+                        term = (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
+                        lap += term
+                        if ti.static(eddy):
+                            lap_t += term * (nu_t[i] + nu_t[j])
             elif ti.static(density):
                 s, c = _density_sum(dyn, rows, xi, rows.start[i], rows.near_end[i], re_n)
-            a = visc_coef * lap + ti.cast(g, float)
+            a = visc_coef * lap + eddy_coef * lap_t + ti.cast(g, float)
         elif ti.static(density):
             if in_solve(ki):
                 s, c = _density_sum(dyn, rows, xi, rows.start[i], rows.near_end[i], re_n)
