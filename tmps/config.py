@@ -51,7 +51,8 @@ class Physics:
     turbulence: str = param("none", choices=("none", "sps"),
                             doc="none, or sps: Gotoh, Shibahara & Sakai's (2001) sub-particle-scale eddy "
                             "viscosity nu_t = (C_s d)^2 |S| added to nu in the viscous term (Smagorinsky)")
-    smagorinsky: float = param(0.12, "", 0.0, 1.0, doc="C_s of physics.turbulence = sps")
+    smagorinsky: float = param(0.17, "", 0.0, 1.0,
+                               doc="C_s of physics.turbulence = sps (0.17: Lilly's 1967 value for inertial-range turbulence)")
 
 
 @dataclass(frozen=True)
