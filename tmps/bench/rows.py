@@ -126,7 +126,7 @@ _FAST = {"numerics": {"courant": 0.4, "cg_tol": 1e-4, "re_laplacian": 2.1,
                       "relaxation": 0.2}, "fluid": {"viscosity": 0.0}}
 
 
-TRADEOFF_PEER = [("d 10 mm (the dam break's defaults: the fast set)", None),
+TRADEOFF_PEER = [("d 10 mm (the dam break's defaults: the fast set, SPS C_s 0.17)", None),
                  ("d 10 mm (global defaults)", {}),
                  ("d 10 mm, cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}}),
                  ("d 10 mm, cg_compression 1e-5", {"numerics": {"cg_compression": 1e-5}}),
@@ -223,13 +223,11 @@ TRADEOFF_PEER = [("d 10 mm (the dam break's defaults: the fast set)", None),
                   "nu 1e-3 (the viscosity scan's best)",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 1e-3}}),
-                 # the fast set with Gotoh et al.'s (2001) SPS eddy viscosity at Lilly's (1967) C_s = 0.17 (the
-                 # scan 0.12 / 0.15 / 0.17 / 0.2 read 10.2 / 10.0 / 9.5 / 8.8 %): a turbulence closure, not a
-                 # fitted nu; it slows the front by the wall's shear, and the same shear deepens the channel
-                 # (docs/speed.md, "SPS eddy viscosity")
-                 ("d 10 mm, the dam break's defaults with SPS eddy viscosity (C_s 0.17)",
+                 # the dam break's defaults without their SPS eddy viscosity (the scan of C_s 0.12 / 0.15 /
+                 # 0.17 / 0.2 with it read 10.2 / 10.0 / 9.5 / 8.8 %; docs/speed.md, "SPS eddy viscosity")
+                 ("d 10 mm, the fast set without SPS (inviscid)",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
-                   "fluid": {"viscosity": 0.0}, "physics": {"turbulence": "sps", "smagorinsky": 0.17}}),
+                   "fluid": {"viscosity": 0.0}}),
                  ("d 10 mm, lean at courant 0.8, cg_compression 1e-4, nu = 0 (inviscid), gamma 0.1",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.0}}),
@@ -289,8 +287,8 @@ DFSPH_AKINCI = [("SPlisHSPlasH DFSPH, its dam break's settings, Akinci walls, dt
 
 #: the tmps rows run beside them unless ``--only`` names others: the dam break at its own defaults
 #: (the fast set, inviscid), at the global defaults, and the fast set at the viscosity scan's best
-DFSPH_TMPS = ["=d 10 mm (the dam break's defaults: the fast set)", "=d 10 mm (global defaults)",
-              "nu 1e-3 (the viscosity scan's best)", "SPS eddy viscosity (C_s 0.17)"]
+DFSPH_TMPS = ["=d 10 mm (the dam break's defaults: the fast set, SPS C_s 0.17)", "=d 10 mm (global defaults)",
+              "nu 1e-3 (the viscosity scan's best)", "the fast set without SPS (inviscid)"]
 
 
 #: (label, overrides by section) of ``tmps bench pressure``: the resting tank's instantaneous
@@ -310,6 +308,15 @@ PRESSURE_ROWS = [("global defaults", {}),
                   {"numerics": {"gradient": "pmin_corrected", "surface_pressure": "half_spacing"}}),
                  ("plain with the corrective matrix, surface water at rho g d / 2",
                   {"numerics": {"gradient": "corrected", "surface_pressure": "half_spacing"}}),
+                 # the compressibility carries the column's breathing (the layer-mean vertical speed: the
+                 # hydrostatic scene's water_rms_layer_vz), which is what swings the tank-mean pressure
+                 ("incompressible (alpha 0)", {"numerics": {"compressibility": 0.0}}),
+                 ("incompressible, p_min with the corrective matrix, surface water at rho g d / 2",
+                  {"numerics": {"compressibility": 0.0, "gradient": "pmin_corrected",
+                                "surface_pressure": "half_spacing"}}),
+                 ("ECS, p_min with the corrective matrix, surface water at rho g d / 2",
+                  {"numerics": {"relaxation_form": "ecs", "gradient": "pmin_corrected",
+                                "surface_pressure": "half_spacing"}}),
                  ("number-density source, gamma 1 (Koshizuka & Oka)",
                   {"numerics": {"source": "density", "relaxation": 1.0}}),
                  ("the dam break's fast set", {"numerics": {"courant": 0.8, "re_laplacian": 2.1, "cg_compression": 1e-4,
