@@ -128,3 +128,14 @@ def test_own_averages_read_splishsplashs_closing_lines():
            "Average number: DFSPH - iterations: 7.66584\nAverage number: DFSPH - iterationsV: 1.10723\n")
     assert peers.own_averages(log) == {"step_ms": 115.527, "neighbour_search_ms": 50.0128, "dt_mean_s": 0.000999996,
                                        "density_iterations": 7.66584, "divergence_iterations": 1.10723}
+
+
+def test_a_row_on_the_global_defaults_takes_the_scenes_physics_back_too():
+    """The dam break's own defaults turn SPS on; a bench row written against the global defaults
+    must run without it unless it asks (the rows' labels say what they run)."""
+    sc = scene.load("dam_break")
+    assert sc.config("peer").physics.turbulence == "sps"
+    assert sc.config("peer", [on_global_defaults({}, sc.module)]).physics.turbulence == "none"
+    row = dict(TRADEOFF_PEER)["d 10 mm, the fast set without SPS (inviscid)"]
+    cfg = sc.config("peer", [on_global_defaults(row, sc.module)])
+    assert cfg.physics.turbulence == "none" and cfg.fluid.viscosity == 0.0 and cfg.numerics.courant == 0.8

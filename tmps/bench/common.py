@@ -51,13 +51,13 @@ def version(pkg: str) -> str:
 
 
 def on_global_defaults(over: dict | None, scene_module) -> dict:
-    """``over`` on top of the global defaults of every fluid and numerics key the scene's own
-    ``DEFAULTS`` sets: a benchmark row defined against the global defaults reads the same in a
-    scene whose defaults differ (the dam break's fast set). None: the scene's own defaults."""
+    """``over`` on top of the global defaults of every fluid, numerics and physics key the scene's
+    own ``DEFAULTS`` sets: a benchmark row defined against the global defaults reads the same in a
+    scene whose defaults differ (the dam break's fast set and SPS). None: the scene's own defaults."""
     from tmps.config import SECTIONS, deep_merge
 
     if over is None:
         return {}
     base = {sec: {k: getattr(SECTIONS[sec](), k) for k in vals}
-            for sec, vals in getattr(scene_module, "DEFAULTS", {}).items() if sec in ("fluid", "numerics")}
+            for sec, vals in getattr(scene_module, "DEFAULTS", {}).items() if sec in ("fluid", "numerics", "physics")}
     return deep_merge(base, over)

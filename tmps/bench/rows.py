@@ -224,7 +224,7 @@ TRADEOFF_PEER = [("d 10 mm (the dam break's defaults: the fast set, SPS C_s 0.17
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 1e-3}}),
                  # the dam break's defaults without their SPS eddy viscosity (the scan of C_s 0.12 / 0.15 /
-                 # 0.17 / 0.2 with it read 10.2 / 10.0 / 9.5 / 8.8 %; docs/speed.md, "SPS eddy viscosity")
+                 # 0.17 / 0.2 with it read 10.2 / 10.0 / 9.5 / 8.8 %; docs/performance.md, "SPS eddy viscosity")
                  ("d 10 mm, the fast set without SPS (inviscid)",
                   {"numerics": {**_LEAN_DFSPH_STOP, "courant": 0.8, "surface_count": 0.8, "relaxation": 0.1},
                    "fluid": {"viscosity": 0.0}}),
