@@ -284,7 +284,8 @@ def _check_scalar(name: str, value, typ, meta):
 def _check_value(name: str, value, typ, meta):
     if typ is tuple:
         if not isinstance(value, (list, tuple)) or len(value) != 3:
-            raise ConfigError(f"{name} = {value!r}: expected a 3-vector of numbers in {_describe_range(meta)}")
+            raise ConfigError(f"{name} = {value!r}: expected a 3-vector of numbers in {_describe_range(meta)} "
+                              f"(on the command line: {name.split('[')[0]}=[x,y,z])")
         return tuple(_check_scalar(f"{name}[{k}]", v, float, meta) for k, v in enumerate(value))
     return _check_scalar(name, value, typ, meta)
 
