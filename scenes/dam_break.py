@@ -57,7 +57,7 @@ FAST = {"numerics": {"courant": 0.8, "re_laplacian": 2.1, "cg_compression": 1e-4
 # Sakai's (2001) sub-particle-scale eddy viscosity at Lilly's (1967) C_s = 0.17 closes it (the
 # global physics.smagorinsky). Its shear at the no-slip floor slows the front: against the fast set
 # without it, front RMS error 7.0 % against 9.2 % (ci), 8.1 % against 9.9 % (fine), 8.1 % against
-# 9.5 % (wall), 9.5 % against 11.2 % (peer, 1.0x the wall time; SPlisHSPlasH's DFSPH 9.5 %, tmps
+# 9.5 % (wall), 9.5 % against 11.2 % (peer, 1.07x the wall time; SPlisHSPlasH's DFSPH 9.5 %, tmps
 # bench dfsph). The channel keeps it off: the same wall shear deepens its flow 5 % past Manning's
 # normal depth (docs/performance.md).
 SPS = {"physics": {"turbulence": "sps"}}
