@@ -371,6 +371,7 @@ class Derived:
     n0_lap: float        # number density of the full lattice at re_lap
     lam: float           # lambda of the Laplacian (eq. 9), m^2
     lap_coef: float      # 2 D0 / (n0_lap lambda), 1/m^2
+    csd2: float          # (C_s d)^2 of physics.turbulence = sps, m^2 (0 without it)
     r_list: float        # neighbour-list radius = max(re) + skin
     r_near: float        # its near part: max(re_density, contact, WALL_GUARD_REACH) + skin
     skin: float          # the list's skin, m: rebuilt once a particle moved skin/2
@@ -401,6 +402,7 @@ def derive(cfg: Config) -> Derived:
         n0_lap=n0_lap,
         lam=lam,
         lap_coef=2.0 * 3 / (n0_lap * lam),
+        csd2=(cfg.physics.smagorinsky * d) ** 2 if cfg.physics.turbulence == "sps" else 0.0,
         r_list=(max(num.re_density, num.re_laplacian) + num.neighbor_skin) * d,
         r_near=(max(num.re_density, cfg.solid.contact_distance, WALL_GUARD_REACH) + num.neighbor_skin) * d,
         skin=num.neighbor_skin * d,

@@ -46,10 +46,9 @@ def advance(sim, timers: dict | None = None) -> dict:
     mixed = num.source == "mixed"
     sim.refresh_neighbors()                                          # Verlet list: rebuilt if one moved > skin/2
     mark("neighbours")
-    sps, nu_t = sim.cfg.physics.turbulence == "sps", 0.0
+    sps, nu_t = d.csd2 > 0, 0.0
     if sps:
-        nu_t = ops.eddy_viscosity(p.n, p.dyn, p.info, nl.rows, d.re_n, d.n0,
-                                  (sim.cfg.physics.smagorinsky * d.d) ** 2, p.nu_t)  # SPS: nu_t = (C_s d)^2 |S| at u^n
+        nu_t = ops.eddy_viscosity(p.n, p.dyn, p.info, nl.rows, d.re_n, d.n0, d.csd2, p.nu_t)  # SPS: nu_t = (C_s d)^2 |S| at u^n
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, d.re_lap,
                           nu * d.lap_coef, g, dt, p.acc, mixed, d.re_n, d.n0,
                           num.surface_threshold, d.count_min, p.nd, p.surface,

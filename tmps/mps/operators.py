@@ -201,16 +201,18 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
                             term = (dyn[j].v - vi) * weight_sq(r2, re_lap)
                             lap += term
                             if ti.static(eddy):
-                                lap_t += term * (nu_t[i] + nu_t[j])
+                                lap_t += term * nu_t[j]
                 for k in range(k_far, rows.end[i]):
                     j = rows.j[k]
                     if _in_laplacian(info, i, j, slip):
                         term = (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
                         lap += term
                         if ti.static(eddy):
-                            lap_t += term * (nu_t[i] + nu_t[j])
+                            lap_t += term * nu_t[j]
             elif ti.static(density):
                 s, c = _density_sum(dyn, rows, xi, rows.start[i], rows.near_end[i], re_n)
+            if ti.static(eddy):  # sum_j (nu_t,i + nu_t,j) term_j = nu_t,i lap + sum_j nu_t,j term_j
+                lap_t += nu_t[i] * lap
             a = visc_coef * lap + eddy_coef * lap_t + ti.cast(g, float)
         elif ti.static(density):
             if in_solve(ki):
