@@ -91,7 +91,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     surface = p.surface.to_numpy()[: p.n]
     p.nd.fill(-1.0)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, lap_coef,
-                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re * d, n0, 0.97, 0.0, p.nd, p.surface, False, False, 0.0, p.nu_t)
+                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re * d, n0, 0.97, 0.0, p.nd, p.surface, False, False, 0.0, 0.0, p.nu_t_new)
     lap = p.acc.to_numpy()[: p.n]
     np.testing.assert_allclose(lap[interior, 0], 6.0, rtol=1e-9)
     # the number density taken in the same pass (the mixed source's) is number_density's, surface
@@ -106,7 +106,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     x0 = p.to_numpy(("x",))["x"]
     g, dt = np.array([0.5, -1.0, -9.81]), 0.01
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
-                          False, re * d, n0, 0.97, 0.0, p.nd, p.surface, False, False, 0.0, p.nu_t)
+                          False, re * d, n0, 0.97, 0.0, p.nd, p.surface, False, False, 0.0, 0.0, p.nu_t_new)
     b = p.to_numpy(("x", "v"))
     np.testing.assert_allclose(b["v"], v + dt * g, rtol=0, atol=1e-12 * np.abs(v).max())
     np.testing.assert_allclose(b["x"], x0 + dt * (v + dt * g), rtol=0, atol=1e-12)
@@ -116,7 +116,7 @@ def test_number_density_gradient_laplacian_exact_on_lattice():
     x1, v1 = b["x"], b["v"]
     p.nd.fill(-1.0)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, 0.0, ops.f64x3(*g), dt, p.acc,
-                          True, re * d, n0, 0.97, 0.0, p.nd, p.surface, False, False, 0.0, p.nu_t)
+                          True, re * d, n0, 0.97, 0.0, p.nd, p.surface, False, False, 0.0, 0.0, p.nu_t_new)
     nd_fused, surface_fused = p.nd.to_numpy()[: p.n].copy(), p.surface.to_numpy()[: p.n].copy()
     np.testing.assert_allclose(p.to_numpy(("v",))["v"], v1 + dt * g, rtol=0, atol=1e-12 * np.abs(v1).max())
     p.dyn.x.from_numpy(x1.astype(fdt))  # back to the start positions, where the fused pass took n
@@ -178,7 +178,7 @@ def test_fused_density_with_the_longer_laplacian_row():
     p.dyn.v.from_numpy(v.astype(a.dtype))
     p.nd.fill(-1.0)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re_lap * d, 6 / (n0_lap * lam * d * d),
-                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re_n * d, n0, 0.97, 0.0, p.nd, p.surface, False, False, 0.0, p.nu_t)
+                          ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc, True, re_n * d, n0, 0.97, 0.0, p.nd, p.surface, False, False, 0.0, 0.0, p.nu_t_new)
     np.testing.assert_allclose(p.acc.to_numpy()[: p.n][interior, 0], 6.0, rtol=1e-9)
     # the same sums as number_density's over the same slots: a few ulps (see above)
     np.testing.assert_allclose(p.nd.to_numpy()[: p.n], nd, rtol=4e-16 * 8, atol=0)
@@ -190,27 +190,32 @@ def test_fused_density_with_the_longer_laplacian_row():
 
 def test_sps_eddy_viscosity_and_its_viscous_term_on_the_lattice():
     """physics.turbulence = sps on the full lattice, where the MPS gradient of a linear field is
-    exact: a shear u_x = gamma z has |S| = sqrt(2 S:S) = gamma, so nu_t = (C_s d)^2 gamma, and a
-    uniform nu_t times the MPS Laplacian of |x|^2 gives nu_t 6 (the eq. 9 lambda makes it exact);
-    both to round-off (1e-9) in the interior, where the whole re sphere is lattice."""
+    exact: a shear u_x = gamma z has |S| = sqrt(2 S:S) = gamma, so the pass's new nu_t is
+    (C_s d)^2 gamma, and a uniform old nu_t times the MPS Laplacian of |x|^2 gives nu_t 6 (the
+    eq. 9 lambda makes it exact); both to round-off (1e-9) in the interior, where the whole re
+    sphere is lattice. The viscous term reads the old nu_t (the last step's), and the pass leaves
+    the new one in dyn.nu_t for the next step."""
     re, d, gamma, csd2 = 2.1, 0.01, 40.0, (0.12 * 0.01) ** 2
     n0, lam = lattice_reference(re)
+    lap_coef = 2 * 3 / (n0 * lam * d * d)
     p, grid, nl, interior = _interior_setup(re, d=d)
     x = p.to_numpy(("x",))["x"]
     v = np.zeros_like(x)
-    v[:, 0] = gamma * x[:, 2]
+    v[:, 0] = np.sum(x * x, axis=1) + gamma * x[:, 2]  # the shear's Laplacian is 0: |x|^2 gives it all
     p.dyn.v.from_numpy(v)
-    top = ops.eddy_viscosity(p.n, p.dyn, p.info, nl.rows, re * d, n0, csd2, p.nu_t)
-    nu_t = p.nu_t.to_numpy()[: p.n]
-    np.testing.assert_allclose(nu_t[interior], csd2 * gamma, rtol=1e-9)
-    assert top >= nu_t.max() - 1e-18
-    v[:, 0] = np.sum(x * x, axis=1)
-    p.dyn.v.from_numpy(v)
-    p.nu_t.fill(2e-4)
-    lap_coef = 2 * 3 / (n0 * lam * d * d)
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, 0.0, ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc,
-                          False, re * d, n0, 0.97, 0.0, p.nd, p.surface, False, True, 0.5 * lap_coef, p.nu_t)
+    p.dyn.nu_t.fill(2e-4)
+    top = ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, 0.0, ops.f64x3(0.0, 0.0, 0.0), 0.0, p.acc,
+                                False, re * d, n0, 0.97, 0.0, p.nd, p.surface, False, True, 0.5 * lap_coef, csd2,
+                                p.nu_t_new)
     np.testing.assert_allclose(p.acc.to_numpy()[: p.n][interior, 0], 2e-4 * 6.0, rtol=1e-9)
+    # the strain of u_x = |x|^2 + gamma z at a lattice point x_i: d u_x / dx = 2 x_i + gamma e_z,
+    # |S| = sqrt(2 S:S) of that one row's symmetric part
+    gx = 2 * x[interior]
+    gx[:, 2] += gamma
+    s_norm = np.sqrt(2 * (gx[:, 0] ** 2 + 0.5 * gx[:, 1] ** 2 + 0.5 * gx[:, 2] ** 2))
+    nu_t = p.to_numpy(("nu_t",))["nu_t"]
+    np.testing.assert_allclose(nu_t[interior], csd2 * s_norm, rtol=1e-9)
+    assert top == pytest.approx(nu_t.max(), rel=1e-15) and top > 0
     for obj in (nl, grid, p):
         obj.destroy()
 
@@ -231,7 +236,7 @@ def test_viscous_wall_conditions_against_brute_force(wall):
     n0, _ = lattice_reference(re)
     ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, re * d, coef,
                           ops.f64x3(0.0, 0.0, 0.0), dt, p.acc, False, re * d, n0, 0.97, 0.0, p.nd, p.surface,
-                          ops.VISCOUS_WALLS[wall], False, 0.0, p.nu_t)
+                          ops.VISCOUS_WALLS[wall], False, 0.0, 0.0, p.nu_t_new)
     a = p.to_numpy(("id", "v"))
     got = np.empty((len(x), 3))
     got[a["id"]] = a["v"]
@@ -353,10 +358,12 @@ def test_collision_reverses_closing_pairs_and_conserves_momentum():
     nl = NeighborList(len(x), 16 * len(x))
     nl.build(grid, p, 1.2 * d)
     x0 = {int(i): xi for i, xi in zip(p.to_numpy(("id",))["id"], p.to_numpy(("x",))["x"])}
-    ops.collision(p.n, p.dyn, p.info, nl.rows, 0.5 * d, e, ratio, dt, p.dv)
+    hit = ops.collision(p.n, p.dyn, p.info, nl.rows, 0.5 * d, e, ratio, dt, p.dv)
     a = p.to_numpy(("id", "x", "v"))
     order = np.argsort(a["id"])
     vx, xx = a["v"][order], a["x"][order]
+    # the count it returns (a step without a hit skips applying the changes) is the particles changed
+    assert hit == int(np.any(vx != v, axis=1).sum()) > 0
     mass = np.where(kind == S, ratio, 1.0)
     for c, (kinds, sep, v1, v2) in enumerate(cases):
         i, j = 2 * c, 2 * c + 1

@@ -81,10 +81,10 @@ def test_the_pressure_limit_reads_this_steps_pressure_acceleration():
         spike = 1e6
         assert sim.next_dt(info["vmax"], spike) == pytest.approx(k * math.sqrt(d / spike), rel=1e-15)
         assert sim.next_dt(info["vmax"], spike) < sim.next_dt(info["vmax"], 0.0)
-        # the dam break's SPS eddy viscosity: the step's largest nu_t is the field's (the same step,
-        # no build since), and the viscous limit k d^2 / (nu + nu_t) reads it; at nu_t = 1 m^2/s
-        # (a thousand times the surge's) it is the tightest limit
-        nu_t = sim.particles.nu_t.to_numpy()[: sim.particles.n]
+        # the dam break's SPS eddy viscosity: the step's largest new nu_t (the one the next step
+        # reads) is the largest in dyn.nu_t, and the viscous limit k d^2 / (nu + nu_t) reads it; at
+        # nu_t = 1 m^2/s (a thousand times the surge's) it is the tightest limit
+        nu_t = sim.particles.to_numpy(("nu_t",))["nu_t"]
         assert info["nu_t_max"] == pytest.approx(nu_t.max(), rel=1e-12) and nu_t.max() > 0
         assert sim.dt == pytest.approx(sim.next_dt(info["vmax"], info["amax"], info["nu_t_max"]), rel=1e-15)
         kv = cfg.numerics.viscous_number

@@ -341,7 +341,8 @@ class Simulation:
             raise ConfigError(f"checkpoint holds {meta['n']} particles, more than this scene's capacity "
                               f"{self.particles.capacity}")
         self.particles.load(state["x"], state["kind"], v=state["v"], normal=state["normal"],
-                            pressure=state["p"], ids=state["id"], body=state["body"], offset=state["offset"])
+                            pressure=state["p"], ids=state["id"], body=state["body"], offset=state["offset"],
+                            nu_t=state.get("nu_t"))
         self.next_id = int(meta["next_id"])
         bodies = meta["bodies"]
         if bodies["used"] > self.bodies.capacity:

@@ -67,7 +67,10 @@ def place_soa(fb, shape, *fields) -> None:
 def struct_types():
     """(Dynamic, Info) struct types, made after ``ti.init`` so ``float`` is its precision."""
     vec3 = ti.types.vector(3, float)
-    dynamic = ti.types.struct(x=vec3, v=vec3, p=float)
+    # nu_t: the SPS eddy viscosity (physics.turbulence = sps) the next viscous pass reads, taken
+    # from the velocities at the start of the last step; state, so it travels with the particle
+    # through sorts, compactions and checkpoints (0 without SPS)
+    dynamic = ti.types.struct(x=vec3, v=vec3, p=float, nu_t=float)
     info = ti.types.struct(id=ti.i32, kind=ti.i32, normal=vec3, body=ti.i32, offset=vec3)
     return dynamic, info
 
@@ -88,14 +91,14 @@ class Particles:
         self.surface = ti.field(ti.i32)    # 1: free-surface particle (p = 0)
         self.acc = ti.Vector.field(3, float)  # explicit acceleration / pressure gradient scratch
         self.dv = ti.Vector.field(3, float)   # velocity change of the collision stage
-        self.nu_t = ti.field(float)        # SPS eddy viscosity of the step (physics.turbulence = sps)
+        self.nu_t_new = ti.field(float)    # SPS: nu_t from this step's start velocities (then dyn.nu_t)
         self.nd_sorted = ti.field(float)   # sort twins of nd and surface
         self.surface_sorted = ti.field(ti.i32)
         self.x_built = ti.Vector.field(3, float)  # position at the last neighbour-list build
         self.cell = ti.field(ti.i32)       # cell of the particle at the last sort
         self.rank = ti.field(ti.i32)       # sort scratch: the slot it took in its cell's block (atomic order)
         place_soa(fb, self.capacity, self.dyn, self.info, self.dyn_sorted, self.info_sorted)
-        place_soa(fb, self.capacity, self.nd, self.surface, self.acc, self.dv, self.nu_t, self.cell, self.rank,
+        place_soa(fb, self.capacity, self.nd, self.surface, self.acc, self.dv, self.nu_t_new, self.cell, self.rank,
                   self.nd_sorted, self.surface_sorted, self.x_built)
         self.keep = ti.field(ti.i32)       # compaction: 1 keeps the particle
         self.slot = ti.field(ti.i32)       # compaction: exclusive scan of keep
@@ -119,13 +122,13 @@ class Particles:
     def load(self, x: np.ndarray, kind: np.ndarray, v: np.ndarray | None = None,
              normal: np.ndarray | None = None, pressure: np.ndarray | None = None,
              ids: np.ndarray | None = None, body: np.ndarray | None = None,
-             offset: np.ndarray | None = None) -> None:
+             offset: np.ndarray | None = None, nu_t: np.ndarray | None = None) -> None:
         """Set the live particles from numpy arrays (the rest of the capacity is zeroed)."""
         m = len(x)
         if m > self.capacity:
             raise ValueError(f"{m} particles exceed the capacity {self.capacity}")
         hostio.write(self._loaded, _rows(x, kind, np.arange(m) if ids is None else ids, v, normal, body, offset,
-                                         pressure), 0, m, self.capacity)
+                                         pressure, nu_t), 0, m, self.capacity)
         self.n = m
         self.touch()
 
@@ -160,7 +163,7 @@ class Particles:
         return n - kept
 
     def to_numpy(self, names=("x", "v", "p", "id", "kind", "normal", "nd")) -> dict[str, np.ndarray]:
-        """Live particles' arrays by name (``x v p`` dynamic, ``id kind normal body offset`` static,
+        """Live particles' arrays by name (``x v p nu_t`` dynamic, ``id kind normal body offset`` static,
         ``nd surface x_built`` work). Those in ``GATHERED`` come from one kernel, which reads all of
         them at once (`tmps.parallel.hostio`; a field's own ``to_numpy`` compiles a kernel for each field);
         any other field of this class by its own ``to_numpy``."""
@@ -175,15 +178,16 @@ class Particles:
 
 
 #: the arrays `Particles.to_numpy` reads in one kernel
-GATHERED = ("x", "v", "p", "id", "kind", "normal", "body", "offset", "nd", "surface", "x_built")
+GATHERED = ("x", "v", "p", "nu_t", "id", "kind", "normal", "body", "offset", "nd", "surface", "x_built")
 
 
-def _rows(x, kind, ids, v=None, normal=None, body=None, offset=None, pressure=None) -> dict:
+def _rows(x, kind, ids, v=None, normal=None, body=None, offset=None, pressure=None, nu_t=None) -> dict:
     """The arrays `load` and `append` write, by field name, the absent ones at their defaults
-    (zero velocity, normal, offset and pressure; body -1: no gravel)."""
+    (zero velocity, normal, offset, pressure and eddy viscosity; body -1: no gravel)."""
     m = len(x)
     zero3 = np.zeros((m, 3))
     return {"x": x, "v": zero3 if v is None else v, "p": np.zeros(m) if pressure is None else pressure,
+            "nu_t": np.zeros(m) if nu_t is None else nu_t,
             "id": ids, "kind": kind, "normal": zero3 if normal is None else normal,
             "body": np.full(m, -1) if body is None else body, "offset": zero3 if offset is None else offset}
 

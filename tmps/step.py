@@ -46,14 +46,12 @@ def advance(sim, timers: dict | None = None) -> dict:
     mixed = num.source == "mixed"
     sim.refresh_neighbors()                                          # Verlet list: rebuilt if one moved > skin/2
     mark("neighbours")
-    sps, nu_t = d.csd2 > 0, 0.0
-    if sps:
-        nu_t = ops.eddy_viscosity(p.n, p.dyn, p.info, nl.rows, d.re_n, d.n0, d.csd2, p.nu_t)  # SPS: nu_t = (C_s d)^2 |S| at u^n
-    ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, d.re_lap,
-                          nu * d.lap_coef, g, dt, p.acc, mixed, d.re_n, d.n0,
-                          num.surface_threshold, d.count_min, p.nd, p.surface,
-                          ops.VISCOUS_WALLS[sim.cfg.physics.viscous_wall],
-                          sps, 0.5 * d.lap_coef, p.nu_t)              # u* = u + dt((nu + nu_t) lap u + g); x* += dt u*; n^k
+    nu_t = ops.viscosity_gravity(p.n, p.dyn, p.info, nl.rows, d.re_lap,
+                                 nu * d.lap_coef, g, dt, p.acc, mixed, d.re_n, d.n0,
+                                 num.surface_threshold, d.count_min, p.nd, p.surface,
+                                 ops.VISCOUS_WALLS[sim.cfg.physics.viscous_wall],
+                                 d.csd2 > 0, 0.5 * d.lap_coef, d.csd2,
+                                 p.nu_t_new)                         # u* = u + dt((nu + nu_t) lap u + g); x* += dt u*; n^k; next nu_t
     mark("explicit")
     if num.collision_distance > 0:
         sim.refresh_neighbors(near_reach=num.collision_distance * d.d)  # at x*, for the collision's short radius only

@@ -1,7 +1,7 @@
 """Checkpoints: the complete state of a run, written atomically, the last K kept.
 
 A checkpoint ``checkpoints/ckpt_SSSSSSSSS.npz`` (S = step) holds every live
-particle array (position, velocity, pressure, id, kind, normal, body, rest
+particle array (position, velocity, pressure, eddy viscosity, id, kind, normal, body, rest
 offset) in the order the simulation holds them, every body array (state,
 properties, impact log), the bed's wear state when the scene has one, the clock (t, step, and the dt chosen for
 the next step), the output bookkeeping (frames written, next frame and
@@ -29,7 +29,7 @@ from tmps import __version__
 from tmps.errors import TmpsError
 from tmps.io.atomic import atomic_path
 
-ARRAYS = ("x", "v", "p", "id", "kind", "normal", "body", "offset")
+ARRAYS = ("x", "v", "p", "nu_t", "id", "kind", "normal", "body", "offset")
 
 
 def folder(run_dir) -> Path:
@@ -85,7 +85,7 @@ def load(path) -> dict:
         meta = json.loads(bytes(z["meta"]).decode())
         if "sha256" in meta and digest(stored) != meta["sha256"]:
             raise TmpsError("its arrays do not match its SHA-256")
-        out = {k: z[k] for k in ARRAYS}
+        out = {k: z[k] for k in ARRAYS if k in z.files}  # one written before nu_t: restored as 0
         out["x_built"] = z["x_built"] if "x_built" in z.files else None
         out["bodies"] = {k[len("bodies_"):]: z[k] for k in z.files if k.startswith("bodies_")}
         out["bed"] = {k[len("bed_"):]: z[k] for k in z.files if k.startswith("bed_")}

@@ -112,59 +112,44 @@ def _in_laplacian(info, i, j, slip: ti.template()):
     return keep
 
 
-@ti.kernel
-def eddy_viscosity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), re_n: float,
-                   n0: float, csd2: float, nu_t: ti.template()) -> ti.f64:
-    """Sub-particle-scale eddy viscosity of the water (Gotoh, Shibahara & Sakai 2001; Smagorinsky):
-    nu_t,i = (C_s d)^2 |S_i|, |S| = sqrt(2 S:S), S the symmetric part of the MPS velocity gradient
-    (D0 / n0) sum_j (u_j - u_i) r_ij^T / r^2 w_ij over the water, wall and gravel neighbours within
-    re_density (the walls' zero velocity gives the shear at a no-slip wall). ``csd2`` = (C_s d)^2.
-    Walls and gravel particles get 0 (a rigid body has no strain of its own). Returns max nu_t,
-    for the viscous limit on the next step."""
-    re2 = re_n * re_n
-    top = 0.0
-    for k_ in range(n):
-        i = spread(k_, n)  # deal the blocks round the threads
-        nt = 0.0
-        if info[i].kind == FLUID:
-            xi = dyn[i].x
-            vi = dyn[i].v
-            grad = ti.Matrix.zero(float, 3, 3)
-            for k in range(rows.start[i], rows.near_end[i]):
-                j = rows.j[k]
-                if in_solve(info[j].kind):
-                    rij = dyn[j].x - xi
-                    r2 = rij.norm_sqr()
-                    if r2 < re2:
-                        w = weight_sq(r2, re_n)
-                        if w > 0.0:
-                            grad += (dyn[j].v - vi).outer_product(rij) * (w / r2)
-            grad *= 3.0 / n0
-            strain = 0.5 * (grad + grad.transpose())
-            nt = csd2 * ti.sqrt(2.0 * (strain * strain).sum())
-            ti.atomic_max(top, nt)
-        nu_t[i] = nt
-    return top
+@ti.func
+def _smagorinsky(grad, n0, csd2):
+    """nu_t = (C_s d)^2 |S| from the unscaled MPS velocity-gradient sum ``grad`` = sum_j (u_j - u_i)
+    r_ij^T / r^2 w_ij: the gradient is (D0 / n0) grad, S its symmetric part, |S| = sqrt(2 S:S)."""
+    g = grad * (3.0 / n0)
+    strain = 0.5 * (g + g.transpose())
+    return csd2 * ti.sqrt(2.0 * (strain * strain).sum())
 
 
 @ti.kernel
 def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), re_lap: float, visc_coef: float, g: f64x3,
                       dt: float, acc: ti.template(), density: ti.template(), re_n: float, n0: float, beta: float,
                       count_min: float, nd: ti.template(), surface: ti.template(), slip: ti.template(),
-                      eddy: ti.template(), eddy_coef: float, nu_t: ti.template()):
+                      eddy: ti.template(), eddy_coef: float, csd2: float, nu_t_new: ti.template()) -> ti.f64:
     """Explicit stage: u* = u + dt (nu lap u + g), x* = x + dt u* (fluid and solid).
 
     ``visc_coef`` = nu * 2 D0 / (n0 lambda). Wall velocities (zero) enter the
-    Laplacian, giving the no-slip wall of K&O. With ``eddy`` (``physics.turbulence = sps``) the
-    pair term also carries the eddy viscosity, ``eddy_coef`` (nu_t,i + nu_t,j) (u_j - u_i) w_ij with
-    ``eddy_coef`` = (2 D0 / (n0 lambda)) / 2: the pair's mean nu_t, the same on both sides, so the
-    viscous forces stay equal and opposite. With ``slip`` (``physics.viscous_wall
+    Laplacian, giving the no-slip wall of K&O. With ``slip`` (``physics.viscous_wall
     = slip``) wall particles are left out of it, so a wall exerts no shear (the
     viscous sum of SPlisHSPlasH's "Standard" viscosity with its default boundary
     viscosity 0). Pairs inside one gravel are
     skipped: a rigid body has no internal strain, and the MPS pair terms are
     not central, so they would exert a spurious internal torque. With nu = 0
-    (``fluid.viscosity = 0``) the stage is gravity only and reads no neighbours.
+    (``fluid.viscosity = 0``) and no SPS the stage is gravity only and reads no neighbours.
+
+    With ``eddy`` (``physics.turbulence = sps``), the sub-particle-scale eddy viscosity of Gotoh,
+    Shibahara & Sakai (2001), Smagorinsky's nu_t = (C_s d)^2 |S| (``csd2`` = (C_s d)^2):
+    - the pair term also carries ``eddy_coef`` (nu_t,i + nu_t,j) (u_j - u_i) w_ij, ``eddy_coef`` =
+      (2 D0 / (n0 lambda)) / 2: the pair's mean nu_t, the same on both sides, so the viscous forces
+      stay equal and opposite. nu_t is ``dyn.nu_t``, taken in the last step's pass;
+    - the same near loop takes the MPS velocity gradient (D0 / n0) sum_j (u_j - u_i) r_ij^T / r^2 w_ij
+      over the water, wall and gravel neighbours within re_density (the walls' zero velocity
+      gives the shear at a no-slip wall), and from it this step's nu_t into ``nu_t_new``, copied
+      to ``dyn.nu_t`` for the next step once every row has read the old one. Walls and gravel get
+      0 (a rigid body has no strain of its own). So the viscous term reads the strain one step
+      old: one read of the rows for both, where the strain's own pass cost 10 % of the peer
+      tank's step; a turbulent eddy at this spacing lives for many steps.
+    Returns the largest new nu_t (the next step's viscous limit), 0 without SPS.
 
     With ``density`` the same pass over the rows also takes the number density n^k and the
     free-surface flags of :func:`number_density` at the start positions (the mixed source reads
@@ -173,51 +158,66 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
     in a loop of its own, so no entry pays a branch for the density. Peer tank, step 60, best
     of 40 against the two kernels: 1.10x with the 2.1 d Laplacian, 0.98x with 3.1 d.
     """
+    top = 0.0
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         a = ti.Vector([0.0, 0.0, 0.0])
         ki = info[i].kind
         s = 0.0
         c = 0
+        nt = 0.0
         xi = dyn[i].x
         if moving(ki):
             vi = dyn[i].v
             lap = ti.Vector([0.0, 0.0, 0.0])
             lap_t = ti.Vector([0.0, 0.0, 0.0])
+            grad = ti.Matrix.zero(float, 3, 3)
+            strain = ti.static(eddy) and ki == FLUID
             pairs = visc_coef != 0.0  # an inviscid run (nu = 0, no SPS) skips the pair loop
             if ti.static(eddy):
                 pairs = True
             if pairs:
                 k_far = rows.start[i]
-                if ti.static(density):  # the near part: both sums; the far part lies beyond re_n
+                if ti.static(density or eddy):  # the near part: the sums within re_n; the far part lies beyond
                     k_far = rows.near_end[i]
                     for k in range(rows.start[i], k_far):
                         j = rows.j[k]
-                        r2 = (dyn[j].x - xi).norm_sqr()
+                        rij = dyn[j].x - xi
+                        r2 = rij.norm_sqr()
                         w = weight_sq(r2, re_n)
-                        s += w
-                        c += ti.select(w > 0.0, 1, 0)
+                        if ti.static(density):
+                            s += w
+                            c += ti.select(w > 0.0, 1, 0)
+                        dvij = dyn[j].v - vi
+                        if ti.static(eddy):
+                            if strain and w > 0.0 and in_solve(info[j].kind):
+                                grad += dvij.outer_product(rij) * (w / r2)
                         if _in_laplacian(info, i, j, slip):
-                            term = (dyn[j].v - vi) * weight_sq(r2, re_lap)
+                            term = dvij * weight_sq(r2, re_lap)
                             lap += term
                             if ti.static(eddy):
-                                lap_t += term * nu_t[j]
+                                lap_t += term * dyn[j].nu_t
                 for k in range(k_far, rows.end[i]):
                     j = rows.j[k]
                     if _in_laplacian(info, i, j, slip):
                         term = (dyn[j].v - vi) * weight_sq((dyn[j].x - xi).norm_sqr(), re_lap)
                         lap += term
                         if ti.static(eddy):
-                            lap_t += term * nu_t[j]
+                            lap_t += term * dyn[j].nu_t
             elif ti.static(density):
                 s, c = _density_sum(dyn, rows, xi, rows.start[i], rows.near_end[i], re_n)
             if ti.static(eddy):  # sum_j (nu_t,i + nu_t,j) term_j = nu_t,i lap + sum_j nu_t,j term_j
-                lap_t += nu_t[i] * lap
+                lap_t += dyn[i].nu_t * lap
+                if strain:
+                    nt = _smagorinsky(grad, n0, csd2)
+                    ti.atomic_max(top, nt)
             a = visc_coef * lap + eddy_coef * lap_t + ti.cast(g, float)
         elif ti.static(density):
             if in_solve(ki):
                 s, c = _density_sum(dyn, rows, xi, rows.start[i], rows.near_end[i], re_n)
         acc[i] = a
+        if ti.static(eddy):
+            nu_t_new[i] = nt
         if ti.static(density):
             nd[i] = s
             surface[i] = _surface_flag(ki, s, c, beta, n0, count_min)
@@ -226,11 +226,12 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
         if moving(info[i].kind):
             dyn[i].v += dt * acc[i]
             dyn[i].x += dt * dyn[i].v
+        if ti.static(eddy):
+            dyn[i].nu_t = nu_t_new[i]
+    return top
 
 
-@ti.kernel
-def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), dist: float, restitution: float, ratio: float, dt: float,
-              dv: ti.template()):
+def collision(n: int, dyn, info, rows, dist: float, restitution: float, ratio: float, dt: float, dv) -> int:
     """K&O collision: pairs closer than ``dist`` that still approach exchange the
     normal momentum (1 + e) m_j / (m_i + m_j) of their relative velocity; a
     wall or dummy partner is immovable (the fluid particle takes the whole
@@ -242,8 +243,21 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.templ
     water particles with one within 0.7 d), so the loop tests r^2 first and takes the root and
     the partner's kind only for a close pair: 5.7 against 10.5 ms there (best of 20, alternating
     in one process, by hand; that step had no close pair, but the lean set's 0.4 s run wrote the
-    same series bit for bit both ways)."""
+    same series bit for bit both ways). The velocity changes are applied only when a pair hit
+    (:func:`_add_dv`), so a step without one pays the pair loop alone. Returns the number of
+    particles whose velocity changed."""
+    hit = _collision_dv(n, dyn, info, rows, dist, restitution, ratio, dv)
+    if hit:
+        _add_dv(n, dyn, info, dv, dt)
+    return hit
+
+
+@ti.kernel
+def _collision_dv(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), dist: float,
+                  restitution: float, ratio: float, dv: ti.template()) -> ti.i32:
+    """Each particle's velocity change of :func:`collision` into ``dv``; returns how many are not 0."""
     d2 = dist * dist
+    hit = 0
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         d = ti.Vector([0.0, 0.0, 0.0])
@@ -269,6 +283,14 @@ def collision(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.templ
                                 share = mj / (mi + mj)
                             d -= share * (1.0 + restitution) * vn * e
         dv[i] = d
+        if d.norm_sqr() > 0.0:
+            hit += 1
+    return hit
+
+
+@ti.kernel
+def _add_dv(n: ti.i32, dyn: ti.template(), info: ti.template(), dv: ti.template(), dt: float):
+    """u += dv, x += dt dv for the moving particles (the collision's change)."""
     for k_ in range(n):
         i = spread(k_, n)  # deal the blocks round the threads
         if moving(info[i].kind):
