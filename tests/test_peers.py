@@ -139,3 +139,22 @@ def test_a_row_on_the_global_defaults_takes_the_scenes_physics_back_too():
     row = dict(TRADEOFF_PEER)["d 10 mm, the fast set without SPS (inviscid)"]
     cfg = sc.config("peer", [on_global_defaults(row, sc.module)])
     assert cfg.physics.turbulence == "none" and cfg.fluid.viscosity == 0.0 and cfg.numerics.courant == 0.8
+
+
+def test_speedup_table_divides_within_each_round():
+    # two rounds of (tmps A, DFSPH, tmps B): each ratio is that round's DFSPH wall over the row's
+    # own, so a host twice as slow in round 2 leaves the ratios as they were; a failed run of a
+    # row gives "-" for its round, and a round whose DFSPH failed gives no ratio at all
+    from tmps.bench.dfsph import speedup_table
+
+    def row(solver, label, wall, failed=False):
+        r = {"solver": solver, "label": label, "wall_s": wall}
+        return {**r, "failed": "x"} if failed else r
+
+    res = [row("tmps", "A", 20.0), row("dfsph", "D", 30.0), row("tmps", "B", 60.0),
+           row("tmps", "A", 40.0), row("dfsph", "D", 60.0), row("tmps", "B", 0.0, failed=True),
+           row("tmps", "A", 10.0), row("dfsph", "D", 0.0, failed=True), row("tmps", "B", 5.0)]
+    lines = speedup_table(res, 3, 3)
+    assert lines[4] == "| A | 1.50x | 1.50x | - | 1.50x |"
+    assert lines[5] == "| B | 0.50x | - | - | 0.50x |"
+    assert len(lines) == 6

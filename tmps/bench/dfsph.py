@@ -28,7 +28,7 @@ def _run_tmps_child(label: str, over: dict, work: Path) -> dict:
     try:
         info = run_apart("dam_break", "peer", work, "cpu", over)
     except TmpsError as err:
-        return {"label": label, "failed": str(err).splitlines()[-1][:120]}
+        return {"label": label, "solver": "tmps", "failed": str(err).splitlines()[-1][:120]}
     return {"label": label, "solver": "tmps", "steps": info["steps"], "wall_s": time.perf_counter() - t0,
             "stepping_s": info["wall_split_s"]["steps"], "t": info["t"], "summary": info["summary"]}
 
@@ -38,7 +38,7 @@ def _dfsph_row(label: str, nu: float, dt_max: float, cfg, sc, work: Path) -> dic
     try:
         res = peers.run_dfsph(cfg, nu, dt_max, work)
     except TmpsError as err:
-        return {"label": label, "failed": str(err).splitlines()[0][:120]}
+        return {"label": label, "solver": "dfsph", "failed": str(err).splitlines()[0][:120]}
     a, g = cfg.scene.column_width, float(np.linalg.norm(cfg.physics.gravity))
     t = np.r_[0.0, res["series"]["t"]]
     z = np.r_[a, res["series"]["front"]]
@@ -97,12 +97,37 @@ def bench_dfsph(args) -> None:
             f"{r['stepping_s']:.1f}", f"{r['t'] / r['stepping_s'] * 3600:.3g}",
             f"{100 * s['front_rms_error_martin_moyce']:.1f} %", f"{s['front_lead_T']:+.3f}",
             f"{s['front_speed_ratio']:.3f}"]) + " |")
+    lines += ["", *speedup_table(res, args.repeat, len(turn))]
     out = Path(args.plot or ("runs/bench/dfsph.png" if args.quick else "docs/dfsph_same_host.png"))
     write_json(out.with_suffix(".json"), {"rows": res, "issue_peer": PEERS[0]})
     plot_dfsph(res, out)
     lines += ["", f"Error on x, rate on y: `{out}` (its numbers in `{out.with_suffix('.json')}`, with SPlisHSPlasH's "
               "own closing averages of each run: mean step, solver iterations, stage times)."]
     record(args, "dfsph", "The peer on this host: SPlisHSPlasH's DFSPH in turn with tmps", lines)
+
+
+def speedup_table(res: list, rounds: int, per_round: int) -> list[str]:
+    """Each tmps row's whole-process speed-up over SPlisHSPlasH's (first) row of the same round (the
+    two run minutes apart, so the host's drift between rounds cancels), per round and the median
+    over the rounds; a failed run gives no ratio for its round."""
+    cells: dict[str, list] = {}
+    for k in range(rounds):
+        chunk = res[k * per_round:(k + 1) * per_round]
+        peer = next((r for r in chunk if r["solver"] == "dfsph" and "failed" not in r), None)
+        for r in chunk:
+            if r["solver"] == "dfsph":
+                continue
+            ok = peer is not None and "failed" not in r
+            cells.setdefault(r["label"], []).append(peer["wall_s"] / r["wall_s"] if ok else None)
+    head = "| tmps row: DFSPH's process wall / its own, same round | " + " | ".join(
+        f"round {k + 1}" for k in range(rounds)) + " | median |"
+    out = ["Speed-up over SPlisHSPlasH's DFSPH, whole process, round by round:", "", head,
+           "|" + "---|" * (rounds + 2)]
+    for label, ratios in cells.items():
+        got = [x for x in ratios if x is not None]
+        med = f"{np.median(got):.2f}x" if got else "-"
+        out.append(f"| {label} | " + " | ".join("-" if x is None else f"{x:.2f}x" for x in ratios) + f" | {med} |")
+    return out
 
 
 def plot_dfsph(res: list, path) -> None:
