@@ -188,12 +188,11 @@ def viscosity_gravity(n: ti.i32, dyn: ti.template(), info: ti.template(), rows: 
                         if ti.static(density):
                             s += w
                             c += ti.select(w > 0.0, 1, 0)
-                        dvij = dyn[j].v - vi
                         if ti.static(eddy):
                             if strain and w > 0.0 and in_solve(info[j].kind):
-                                grad += dvij.outer_product(rij) * (w / r2)
+                                grad += (dyn[j].v - vi).outer_product(rij) * (w / r2)
                         if _in_laplacian(info, i, j, slip):
-                            term = dvij * weight_sq(r2, re_lap)
+                            term = (dyn[j].v - vi) * weight_sq(r2, re_lap)
                             lap += term
                             if ti.static(eddy):
                                 lap_t += term * dyn[j].nu_t
