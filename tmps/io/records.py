@@ -121,7 +121,7 @@ def read_records(results=RESULTS) -> list[dict]:
 
 
 #: a paragraph of a record's text longer than this is cut in the summary (the record keeps it whole)
-BRIEF_CHARS = 400
+BRIEF_CHARS = 250
 
 
 def brief(text: list[str], name: str) -> list[str]:
