@@ -431,3 +431,35 @@ def test_calibrate_abrasion_refuses_bad_input_in_one_line(tmp_path, capsys):
     assert cli.main(["calibrate", "abrasion", str(tmp_path), "--target-depth", "1", "--window", "2,1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "X0 < X1" in err[0]
+
+
+def test_shell_drag_scales_the_fluid_force_less_buoyancy_by_the_area_ratio():
+    # solid.drag_shell: a class-8 gravel whose particles the fluid stages changed by dv_i (a uniform
+    # part u plus a spin-like part with zero mean) keeps gravity and buoyancy and (D / (D + delta))^2
+    # of the rest: each particle shifts by (area - 1)(u - dt g + dt g / s), the same for all, so the
+    # spin-like part (the torque) is left as it was; to round-off of a few additions (1e-12 m/s)
+    from tmps.solids import bodies as rigid
+    from tmps.state import f64x3
+
+    d, dt, s, delta = 0.02, 1e-3, 2.65, 0.8
+    g = np.array([0.0, 0.0, -9.81])
+    cfg = make_cfg(numerics={"spacing": d})
+    off = gravel.class_offsets(8, d)
+    spec = BodySpec(offsets=off, centre=(0.0, 0.0, 0.0), v=(0.1, 0.0, -0.3))
+    lay = Layout(x=np.zeros((0, 3)), kind=np.zeros(0), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=[spec])
+    with Simulation(cfg, lay) as sim:
+        p, b = sim.particles, sim.bodies
+        a = p.to_numpy(("x", "v", "id"))
+        u = np.array([0.02, -0.01, 0.05])
+        spin = np.cross([0.0, 0.0, 3.0], a["x"] - a["x"].mean(0))  # zero mean over the centred body
+        v = a["v"] + u + spin
+        p.dyn.v.from_numpy(np.vstack([v, np.zeros((p.capacity - p.n, 3))]))
+        b.index(p)
+        rigid.shell_drag(b.used, p.dyn, p.info, b.state, b.info, b.members, b.width, f64x3(*g), dt, s, d,
+                         delta * d)
+        got = p.to_numpy(("v",))["v"]
+    diam = gravel.nominal_diameter(8, d)
+    area = (diam / (diam + delta * d)) ** 2
+    assert 0.5 < area < 0.6  # D = 2.48 d: (2.48 / 3.28)^2 = 0.57
+    shift = (area - 1.0) * (u - dt * g + dt * g / s)
+    np.testing.assert_allclose(got - v, np.broadcast_to(shift, v.shape), rtol=0, atol=1e-12)

@@ -83,9 +83,12 @@ def advance(sim, timers: dict | None = None) -> dict:
     mark("correct")
     if sim.bodies.active:
         b, nb, contact = sim.bodies, sim.bodies.used, sol.contact_distance * d.d
+        b.index(p)                                                   # each body's particles, id order
+        if sol.drag_shell > 0:
+            rigid.shell_drag(nb, p.dyn, p.info, b.state, b.info, b.members, b.width, g, dt,
+                             ratio, d.d, sol.drag_shell * d.d)       # under-resolved drag: (D / D_eff)^2
         rigid.collide(p.n, nb, p.dyn, p.info, nl.rows, b.info, b.work, contact,
                       sol.gravel_restitution, sim.particle_mass_solid, p.dv)  # gravel-gravel impulses
-        b.index(p)                                                   # each body's particles, id order
         rigid.rigidify(nb, p.dyn, p.info, b.state, b.info, b.members, b.width,
                        sim.particle_mass_solid)                      # clusters -> rigid, same momentum
         rigid.repel(nb, p.dyn, p.info, nl.rows, b.state, b.info, b.members, b.width,

@@ -74,7 +74,7 @@ from tmps.parallel import hostio
 from tmps.errors import TmpsError
 from tmps.solids.gravel import CLASSES as GRAVEL_CLASSES
 from tmps.mps.operators import nearest_face
-from tmps.state import Kind
+from tmps.state import Kind, f64x3
 
 FLUID = int(Kind.FLUID)
 WALL = int(Kind.WALL)
@@ -371,6 +371,38 @@ def index_members(n: ti.i32, info: ti.template(), first: ti.template(), table: t
         if info[i].kind == SOLID:
             b = info[i].body
             table[b * width + info[i].id - first[b]] = i
+
+
+@ti.kernel
+def shell_drag(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti.template(),
+               binfo: ti.template(), table: ti.template(), width: ti.i32, g: f64x3, dt: float,
+               ratio: float, d: float, shell: float):
+    """The under-resolved grain's drag (``solid.drag_shell`` = delta, in m here): a gravel of solid
+    particles drags the water as a body delta wider in diameter (D_eff = D + delta, D the nominal
+    diameter of its particle count; ``docs/method.md``, "Settling"). So the fluid's force on it, less
+    its hydrostatic buoyancy, is scaled by (D / D_eff)^2, the ratio of the two cross-sections:
+
+        dv_f = mean_i(dv_i) - dt g,   dv_b = -(dt / s) g,   dv_i += ((D / D_eff)^2 - 1)(dv_f - dv_b)
+
+    with dv_i each particle's change over the fluid stages (from the body's rigid motion at the
+    step's start) and s = rho_s / rho. The same shift for every particle of the body changes its
+    linear momentum only, before the gravel-gravel contact and the rigid reset. The water is not
+    given the difference back (the grain takes less from it than the solve gave)."""
+    gv = ti.cast(g, float)
+    for b in range(nbodies):
+        if binfo[b].alive == 1:
+            cnt = binfo[b].count
+            dm = ti.Vector([0.0, 0.0, 0.0])
+            R = quat_mat(state[b].q)
+            for m in range(cnt):  # the body's particles in id order
+                i = table[b * width + m]
+                dm += dyn[i].v - (state[b].v + state[b].w.cross(R @ info[i].offset))
+            dm /= cnt
+            diam = (6.0 * cnt / ti.math.pi) ** (1.0 / 3.0) * d
+            area = (diam / (diam + shell)) ** 2
+            shift = (area - 1.0) * (dm - dt * gv + (dt / ratio) * gv)
+            for m in range(cnt):
+                dyn[table[b * width + m]].v += shift
 
 
 @ti.kernel
