@@ -446,12 +446,14 @@ def test_shell_drag_scales_the_fluid_force_less_buoyancy_by_the_area_ratio():
     cfg = make_cfg(numerics={"spacing": d})
     off = gravel.class_offsets(8, d)
     spec = BodySpec(offsets=off, centre=(0.0, 0.0, 0.0), v=(0.1, 0.0, -0.3))
-    lay = Layout(x=np.zeros((0, 3)), kind=np.zeros(0), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=[spec])
+    one = BodySpec(offsets=gravel.class_offsets(1, d), centre=(0.5, 0.0, 0.0), v=(0.1, 0.0, -0.3))
+    lay = Layout(x=np.zeros((0, 3)), kind=np.zeros(0), lo=(-1, -1, -1), hi=(1, 1, 1), bodies=[spec, one])
     with Simulation(cfg, lay) as sim:
         p, b = sim.particles, sim.bodies
-        a = p.to_numpy(("x", "v", "id"))
+        a = p.to_numpy(("x", "v", "id", "body"))
         u = np.array([0.02, -0.01, 0.05])
-        spin = np.cross([0.0, 0.0, 3.0], a["x"] - a["x"].mean(0))  # zero mean over the centred body
+        first = a["body"] == a["body"][np.argmin(np.abs(a["x"][:, 0]))]  # the class-8 body's particles
+        spin = np.cross([0.0, 0.0, 3.0], a["x"] - a["x"][first].mean(0)) * first[:, None]  # zero mean over it
         v = a["v"] + u + spin
         p.dyn.v.from_numpy(np.vstack([v, np.zeros((p.capacity - p.n, 3))]))
         b.index(p)
@@ -462,4 +464,7 @@ def test_shell_drag_scales_the_fluid_force_less_buoyancy_by_the_area_ratio():
     area = (diam / (diam + delta * d)) ** 2
     assert 0.5 < area < 0.6  # D = 2.48 d: (2.48 / 3.28)^2 = 0.57
     shift = (area - 1.0) * (u - dt * g + dt * g / s)
-    np.testing.assert_allclose(got - v, np.broadcast_to(shift, v.shape), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got[first] - v[first], np.broadcast_to(shift, v[first].shape), rtol=0, atol=1e-12)
+    # the one-particle grain is left as it is (its resistance is not a wider body's)
+    assert (~first).sum() == 1
+    np.testing.assert_array_equal(got[~first], v[~first])

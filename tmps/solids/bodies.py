@@ -387,10 +387,12 @@ def shell_drag(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: 
     with dv_i each particle's change over the fluid stages (from the body's rigid motion at the
     step's start) and s = rho_s / rho. The same shift for every particle of the body changes its
     linear momentum only, before the gravel-gravel contact and the rigid reset. The water is not
-    given the difference back (the grain takes less from it than the solve gave)."""
+    given the difference back (the grain takes less from it than the solve gave). A one-particle
+    grain is left as it is: its resistance is not a wider body's (it grows as w^0.8 or slower, so
+    scaled it falls at twice the law; ``docs/method.md``)."""
     gv = ti.cast(g, float)
     for b in range(nbodies):
-        if binfo[b].alive == 1:
+        if binfo[b].alive == 1 and binfo[b].count > 1:
             cnt = binfo[b].count
             dm = ti.Vector([0.0, 0.0, 0.0])
             R = quat_mat(state[b].q)
