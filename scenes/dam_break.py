@@ -56,10 +56,10 @@ FAST = {"numerics": {"courant": 0.8, "re_laplacian": 2.1, "cg_compression": 1e-4
 # The surge is a turbulent bore (Re ~ 1e5) that the spacing does not resolve: Gotoh, Shibahara &
 # Sakai's (2001) sub-particle-scale eddy viscosity at Lilly's (1967) C_s = 0.17 closes it (the
 # global physics.smagorinsky). Its shear at the no-slip floor slows the front: against the fast set
-# without it, front RMS error 7.0 % against 9.2 % (ci), 8.1 % against 9.9 % (fine), 8.1 % against
-# 9.5 % (wall), 9.5 % against 11.2 % (peer, 1.07x the wall time; SPlisHSPlasH's DFSPH 9.5 %, tmps
-# bench dfsph). The channel keeps it off: the same wall shear deepens its flow 5 % past Manning's
-# normal depth (docs/performance.md).
+# without it, front RMS error 7.0 % against 9.2 % (ci), 8.2 % against 9.9 % (fine), 8.1 % against
+# 9.5 % (wall), 9.35 % against 11.2 % (peer, 1.03x the wall time; SPlisHSPlasH's DFSPH 9.54 %, tmps
+# bench dfsph). The channel and lobovsky keep it off: the same wall shear deepens the channel's flow
+# 5 % past Manning's normal depth and makes Lobovsky's first impact 8-18 % late (docs/performance.md).
 SPS = {"physics": {"turbulence": "sps"}}
 DEFAULTS = {**FAST, **SPS, "output": {"interval": 0.02, "series_interval": 0.0025}}
 
