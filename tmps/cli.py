@@ -12,7 +12,7 @@ from tmps.errors import TmpsError
 #: ``tmps bench`` choices (:data:`tmps.bench.NAMES`, which a test keeps equal; the lab is imported only
 #: when a benchmark runs)
 BENCH_NAMES = ("agree", "startup", "precision", "dam_break", "grid", "ppe", "pressure", "speed", "order", "columns",
-               "channel", "tradeoff", "interleave", "dfsph", "device", "all", "summary")
+               "channel", "tradeoff", "loads", "interleave", "dfsph", "device", "all", "summary")
 
 
 def _overrides(args) -> list[dict]:

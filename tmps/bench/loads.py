@@ -1,0 +1,107 @@
+"""``tmps bench loads``: speed against the pressure's error, one row per setting.
+
+The speed-against-error table of ``tmps bench tradeoff`` reads the dam break's front. A user
+reading wall loads and a gravel pushed by the water read the pressure too, so each row here runs
+one setting (on the global defaults) through three scenes in turn, in this process:
+
+- the dam break ``ci`` (a = 5.7 cm, a/d 12, quasi-2D, to T = 3.5): the front's RMS error
+  against Martin & Moyce, and the run's wall time;
+- the resting tank ``hydrostatic --preset ci`` (d = 1 cm) to 1.5 s, measured as
+  ``tmps bench pressure`` does (:func:`tmps.bench.pressure.noise`): the time mean, the RMS and
+  worst of the tank-mean error frame by frame, the per-particle scatter, and a step's cost;
+- Lobovsky et al.'s tank ``lobovsky --preset ci`` (H/d = 30): sensor 2's first impact peak (p*,
+  t*) against the measured median and 2.5-97.5 % band, the largest of the four level probes'
+  RMS errors up to t* = 7 (in H), and the run's wall time.
+
+The first impact is a splash: at one setting (DPC) its peak read 1.48, 1.56 and 1.86 p* at
+gamma 0.009, 0.010 and 0.011, so one row's peak reads to about 0.4 p*. Wall times include the kernels'
+compilation; compare them only within one record.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+
+from tmps import backend
+from tmps.app import runner, scene
+from tmps.bench.common import on_global_defaults, record, select
+from tmps.bench.pressure import noise
+from tmps.bench.rows import LOADS_ROWS
+from tmps.errors import TmpsError
+
+#: the resting tank's simulated time (the pressure bench's)
+TANK_T_END = 1.5
+
+
+def _run(sc, preset: str, over: dict) -> dict:
+    """One ``tmps run`` of ``sc``'s ``preset`` with ``over`` in a folder that is thrown away: its run.json."""
+    cfg = sc.config(preset, [over, {"output": {"vtu": False}}])
+    with tempfile.TemporaryDirectory() as tmp:
+        return runner.run(sc, cfg, tmp, progress=False)
+
+
+def loads_row(scenes: dict, label: str, over: dict) -> dict:
+    """The module docstring's figures for one setting; a scene that fails is named in ``failed``."""
+    row = {"label": label}
+    try:
+        db = _run(scenes["dam_break"], "ci", on_global_defaults(over, scenes["dam_break"].module))
+        row.update(front_err=db["summary"]["front_rms_error_martin_moyce"], dam_break_wall=db["wall_s"])
+        tank = noise(scenes["hydrostatic"], on_global_defaults(over, scenes["hydrostatic"].module), TANK_T_END)
+        row.update({f"tank_{k}": v for k, v in tank.items()})
+        lob = _run(scenes["lobovsky"], "ci", on_global_defaults(over, scenes["lobovsky"].module))
+        s = lob["summary"]
+        row.update(peak_p=s["impact_p_star"], peak_t=s["impact_t_star"], peak_t_err=s["impact_time_error"],
+                   peak_in_band=s["impact_in_band"], band=s["band_p_star"], median_p=s["median_impact_p_star"],
+                   median_t=s["median_impact_t_star"], level_worst=max(s["level_rms_error_H"].values()),
+                   lobovsky_wall=lob["wall_s"])
+    except TmpsError as err:  # a setting that blows up is a result too
+        row["failed"] = str(err).splitlines()[0][:90]
+    print(f"loads: {label}: " + (f"failed: {row['failed']}" if "failed" in row else
+                                 f"front {100 * row['front_err']:.1f} %, tank RMS {100 * row['tank_tank_rms']:.2f} %, "
+                                 f"peak p* {row['peak_p']:.2f} at t* {row['peak_t']:.2f}"), file=sys.stderr, flush=True)
+    return row
+
+
+def table(rows: list[dict]) -> list[str]:
+    """The record's table: one line per row, the step cost against the first row's."""
+    ok = [r for r in rows if "failed" not in r]
+    if ok:
+        r0 = ok[0]
+        head = (f"Targets (the pressure issue): tank time mean within 1 %, tank-mean RMS at most 2 % and worst at most "
+                f"5 %, scatter at most 3 %, a step at most 1.2x the defaults'; Lobovsky's first peak at sensor 2 inside "
+                f"the measured band {r0['band'][0]:.2f}-{r0['band'][1]:.2f} (median {r0['median_p']:.2f} at t* "
+                f"{r0['median_t']:.2f}) and within 10 % in time; the levels within 0.1 H RMS.")
+    else:
+        head = "Every row failed."
+    lines = [head, "",
+             "| setting | dam-break front error | wall s | tank time mean | tank-mean RMS | worst | scatter | tank step "
+             "(cost) | Lobovsky peak p* | at t* (error) | in band | worst level RMS (H) | wall s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    first = ok[0]["tank_step_ms"] if ok else 1.0
+    for r in rows:
+        if "failed" in r:
+            lines.append(f"| {r['label']} | failed: {r['failed'].replace('|', '/')} ||||||||||||")
+            continue
+        lines.append(f"| {r['label']} | {100 * r['front_err']:.1f} % | {r['dam_break_wall']:.0f} | "
+                     f"{100 * r['tank_time_mean']:+.2f} % | {100 * r['tank_tank_rms']:.2f} % | "
+                     f"{100 * r['tank_tank_worst']:.1f} % | {100 * r['tank_scatter_rms']:.2f} % | "
+                     f"{r['tank_step_ms']:.1f} ms ({r['tank_step_ms'] / first:.2f}x) | {r['peak_p']:.2f} | "
+                     f"{r['peak_t']:.2f} ({100 * r['peak_t_err']:+.0f} %) | {'yes' if r['peak_in_band'] else 'no'} | "
+                     f"{r['level_worst']:.3f} | {r['lobovsky_wall']:.0f} |")
+    return lines
+
+
+def bench_loads(args) -> None:
+    rows = select(LOADS_ROWS, args.only, "loads")  # before ti.init
+    rows = rows[:1] if args.quick else rows
+    backend.init(args.arch, "f64")
+    scenes = {name: scene.load(name) for name in ("dam_break", "hydrostatic", "lobovsky")}
+    results = [loads_row(scenes, label, over) for label, over in rows]
+    lines = ["Each setting on the global defaults through the dam break `ci` (front error), the resting tank "
+             f"`hydrostatic --preset ci` to {TANK_T_END} s (as `tmps bench pressure` measures it) and "
+             "`lobovsky --preset ci` (H/d = 30, sensor 2's first peak, the level probes), f64, the rows in turn "
+             "(`tmps/bench/loads.py`). One run a row: at one setting the first peak "
+             "moves by up to 0.4 p* when gamma moves by 10 %.", "", *table(results)]
+    record(args, "loads", "Speed against the pressure's error: the front, the resting tank, Lobovsky's impact",
+           lines)
