@@ -11,6 +11,7 @@ from tmps.app import scene
 from tmps.errors import ConfigError, TmpsError
 from tmps.io import checkpoint
 from tmps.simulation import BodySpec, Layout, Simulation
+from tmps.state import Kind
 
 
 # ----------------------------------------------------------------------------- shapes
@@ -286,7 +287,7 @@ def test_a_collision_ends_when_the_gravel_comes_to_rest_on_the_bed():
             b.state.v[0] = [0.0, 0.0, u]
             rigid.repel(b.used, p.dyn, p.info, sim.neighbors.rows, b.state, b.info, b.members, b.width,
                         b.log, sol.contact_distance * d.d, alpha, 0.0, d.d, 1e-3, d.impact_coef,
-                        sol.density_ratio * cfg.fluid.density, 1)
+                        sol.density_ratio * cfg.fluid.density, 1, 0)
             a = b.to_numpy()
             seen.append({k: float(a[f"log_{k}"][0]) for k in ("started", "open", "closed", "event_impulse", "impacts")}
                         | {"w": float(a["state_v"][0, 2])})
@@ -297,6 +298,44 @@ def test_a_collision_ends_when_the_gravel_comes_to_rest_on_the_bed():
     for row in seen[2:]:  # resting: repelled (w = alpha 0.01 > 0) but no collision opens or closes
         assert row["started"] == row["open"] == row["closed"] == 0 and row["w"] == pytest.approx(0.01 * alpha)
     assert seen[-1]["impacts"] == 1  # one contact all along
+
+
+def test_a_pair_normal_turns_an_oblique_impact_upward_and_the_wall_normal_does_not():
+    # eq. 11 driven once on a class-1 gravel over the flat bed of a dry tank, 0.3 d along x from a
+    # bed particle's column and d above it, moving at (1, 0, -0.1) m/s. It touches that particle and
+    # the next one along x (lateral 0.3 d and 0.7 d; those along y are sqrt(1.09) d away). With the
+    # wall's own normals zeta is vertical: u_x is kept and w leaves at alpha 0.1. With the pair
+    # directions (0.3, 0, 1) and (-0.7, 0, 1), each normalised, zeta tilts 9 degrees against the
+    # motion and the impact turns along-bed momentum upward: w = 0.28 m/s, 5.6x more; along zeta
+    # the rebound is alpha times the approach and across it nothing changes, so no energy is made
+    from tmps.solids import bodies as rigid
+
+    sc = scene.load("gravel_drop")
+    cfg = sc.config("ci", [{"scene": {"depth": 0.0, "release_height": 0.0}}])
+    alpha, v0 = cfg.solid.repulsion, np.array([1.0, 0.0, -0.1])
+    out = {}
+    with Simulation(cfg, sc.build(cfg)) as sim:
+        p, b, d, sol = sim.particles, sim.bodies, sim.derived, cfg.solid
+        sim.refresh_neighbors()
+        b.index(p)
+        a = p.to_numpy(("x", "kind", "normal"))
+        c = b.to_numpy()["state_c"][0]
+        bed = np.flatnonzero((a["kind"] == int(Kind.WALL)) & (a["normal"][:, 2] > 0.99))
+        j = bed[np.argmin(np.linalg.norm(a["x"][bed, :2] - c[:2], axis=1))]
+        for mode in (0, 1):
+            b.state.c[0] = a["x"][j] + np.array([0.3, 0.0, 1.0]) * d.d
+            b.state.v[0] = v0
+            rigid.repel(b.used, p.dyn, p.info, sim.neighbors.rows, b.state, b.info, b.members, b.width,
+                        b.log, sol.contact_distance * d.d, alpha, 0.0, d.d, 1e-3, d.impact_coef,
+                        sol.density_ratio * cfg.fluid.density, 1, mode)
+            out[mode] = b.to_numpy()["state_v"][0].copy()
+    assert out[0] == pytest.approx([1.0, 0.0, 0.1 * alpha], abs=1e-12)
+    zeta = np.array([0.3, 0.0, 1.0]) / math.hypot(0.3, 1.0) + np.array([-0.7, 0.0, 1.0]) / math.hypot(0.7, 1.0)
+    zeta /= np.linalg.norm(zeta)
+    u = v0 @ zeta
+    assert out[1] == pytest.approx(v0 - (1 + alpha) * u * zeta, abs=1e-12)
+    assert out[1][2] > 5 * out[0][2]
+    assert out[1] @ out[1] < v0 @ v0
 
 
 @pytest.mark.slow

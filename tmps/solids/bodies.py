@@ -52,7 +52,13 @@ reading (``tmps calibrate restitution``):
   with the gravel's size and the wall lattice);
 - it acts only while the centroid approaches, :math:`u_\zeta = v\cdot\zeta < 0`;
 - it acts on the centroid (no torque): :math:`\Delta v = f_\zeta\,\Delta t\,\zeta
-  = -(1+\alpha_{res})\, u_\zeta\, \zeta`.
+  = -(1+\alpha_{res})\, u_\zeta\, \zeta`;
+- each touched wall particle's share of :math:`\zeta` is its own normal, so a flat bed pushes
+  straight up and an impact turns none of the along-bed momentum upward. ``solid.contact_normal
+  = pair`` takes instead the direction from the wall particle to the touching solid particle:
+  the lattice bed's roughness at the scale d, tilting zeta by up to about 20 degrees with where
+  the gravel lands on the lattice (a switch to measure what a rough bed does to the hops; the
+  paper's reading is the default).
 
 **Gravel-gravel contact.** The pressure solve pushes gravels apart as they
 approach; in addition, solid particles of two different bodies closer than
@@ -399,7 +405,7 @@ def rigidify(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), state: ti
 @ti.kernel
 def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.template(), state: ti.template(), binfo: ti.template(),
           table: ti.template(), width: ti.i32, log: ti.template(), dist: float, alpha: float, t: float,
-          d: float, dt: float, impact_coef: float, rho_s: float, held: ti.i32):
+          d: float, dt: float, impact_coef: float, rho_s: float, held: ti.i32, pair_normal: ti.i32):
     """Eqs. 11-12: dv = -(1 + alpha_res) u_zeta zeta for a gravel touching the wall and approaching it.
 
     A collision (eq. 13's) opens on the step the repulsion first acts on a gravel that was out of
@@ -420,7 +426,10 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
     solve has taken it below that: the wall's contact lasts into the first solve after the
     impulse, in which the water around the gravel (its added mass) is turned round with it, so
     the gravel leaves the wall at e = alpha whatever its size. The raise is not booked in
-    eq. 13's impulse, which stays M |u' - u|."""
+    eq. 13's impulse, which stays M |u' - u|.
+
+    With ``pair_normal`` (``solid.contact_normal = pair``) each touched wall particle's share of
+    zeta is the direction from it to the touching solid particle instead of its own normal."""
     for b in range(nbodies):
         log[b].impulse = 0.0
         log[b].hit = -1
@@ -438,7 +447,10 @@ def repel(nbodies: ti.i32, dyn: ti.template(), info: ti.template(), rows: ti.tem
                 for k in range(rows.start[i], rows.near_end[i]):
                     j = rows.j[k]
                     if touches(xi, state[b].v, dyn[j].x, info[j].normal, info[j].kind, dist, d, dt):
-                        normal += info[j].normal
+                        if pair_normal == 1:
+                            normal += (xi - dyn[j].x).normalized()  # from the wall particle to the solid one
+                        else:
+                            normal += info[j].normal
                         contacts += 1
                         # the touched wall particle nearest the centroid: distance (in d / 2^16) | index
                         r = ti.cast((dyn[j].x - state[b].c).norm() / d * 65536.0, ti.i64)
