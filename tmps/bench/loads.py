@@ -42,53 +42,65 @@ def _run(sc, preset: str, over: dict) -> dict:
 
 
 def loads_row(scenes: dict, label: str, over: dict) -> dict:
-    """The module docstring's figures for one setting; a scene that fails is named in ``failed``."""
+    """The module docstring's figures for one setting, by scene; a scene that fails holds ``failed``
+    (its first line), and the row's other scenes still run."""
     row = {"label": label}
-    try:
-        db = _run(scenes["dam_break"], "ci", on_global_defaults(over, scenes["dam_break"].module))
-        row.update(front_err=db["summary"]["front_rms_error_martin_moyce"], dam_break_wall=db["wall_s"])
-        tank = noise(scenes["hydrostatic"], on_global_defaults(over, scenes["hydrostatic"].module), TANK_T_END)
-        row.update({f"tank_{k}": v for k, v in tank.items()})
-        lob = _run(scenes["lobovsky"], "ci", on_global_defaults(over, scenes["lobovsky"].module))
-        s = lob["summary"]
-        row.update(peak_p=s["impact_p_star"], peak_t=s["impact_t_star"], peak_t_err=s["impact_time_error"],
-                   peak_in_band=s["impact_in_band"], band=s["band_p_star"], median_p=s["median_impact_p_star"],
-                   median_t=s["median_impact_t_star"], level_worst=max(s["level_rms_error_H"].values()),
-                   lobovsky_wall=lob["wall_s"])
-    except TmpsError as err:  # a setting that blows up is a result too
-        row["failed"] = str(err).splitlines()[0][:90]
-    print(f"loads: {label}: " + (f"failed: {row['failed']}" if "failed" in row else
-                                 f"front {100 * row['front_err']:.1f} %, tank RMS {100 * row['tank_tank_rms']:.2f} %, "
-                                 f"peak p* {row['peak_p']:.2f} at t* {row['peak_t']:.2f}"), file=sys.stderr, flush=True)
+
+    def attempt(name, measure):
+        try:
+            row[name] = measure(on_global_defaults(over, scenes[name].module))
+        except TmpsError as err:  # a setting that blows up is a result too
+            row[name] = {"failed": str(err).splitlines()[0][:90]}
+
+    def dam_break(o):
+        info = _run(scenes["dam_break"], "ci", o)
+        return {"front_err": info["summary"]["front_rms_error_martin_moyce"], "wall": info["wall_s"]}
+
+    def lobovsky(o):
+        info = _run(scenes["lobovsky"], "ci", o)
+        s = info["summary"]
+        return {"peak_p": s["impact_p_star"], "peak_t": s["impact_t_star"], "peak_t_err": s["impact_time_error"],
+                "in_band": s["impact_in_band"], "band": s["band_p_star"], "median_p": s["median_impact_p_star"],
+                "median_t": s["median_impact_t_star"], "level_worst": max(s["level_rms_error_H"].values()),
+                "wall": info["wall_s"]}
+
+    attempt("dam_break", dam_break)
+    attempt("tank", lambda o: noise(scenes["hydrostatic"], o, TANK_T_END))
+    attempt("lobovsky", lobovsky)
+    said = [f"{k} failed: {row[k]['failed']}" if "failed" in row[k] else k for k in ("dam_break", "tank", "lobovsky")]
+    print(f"loads: {label}: " + "; ".join(said), file=sys.stderr, flush=True)
     return row
 
 
+def _cells(r: dict, first_step: float) -> list[str]:
+    """The table's cells of one row: four for the dam break, six for the tank, five for Lobovsky."""
+    out = []
+    db, tank, lob = r["dam_break"], r["tank"], r["lobovsky"]
+    out += [f"failed: {db['failed'].replace('|', '/')}", ""] if "failed" in db else \
+        [f"{100 * db['front_err']:.1f} %", f"{db['wall']:.0f}"]
+    out += [f"failed: {tank['failed'].replace('|', '/')}", "", "", "", ""] if "failed" in tank else \
+        [f"{100 * tank['time_mean']:+.2f} %", f"{100 * tank['tank_rms']:.2f} %", f"{100 * tank['tank_worst']:.1f} %",
+         f"{100 * tank['scatter_rms']:.2f} %", f"{tank['step_ms']:.1f} ms ({tank['step_ms'] / first_step:.2f}x)"]
+    out += [f"failed: {lob['failed'].replace('|', '/')}", "", "", "", ""] if "failed" in lob else \
+        [f"{lob['peak_p']:.2f}", f"{lob['peak_t']:.2f} ({100 * lob['peak_t_err']:+.0f} %)",
+         "yes" if lob["in_band"] else "no", f"{lob['level_worst']:.3f}", f"{lob['wall']:.0f}"]
+    return out
+
+
 def table(rows: list[dict]) -> list[str]:
-    """The record's table: one line per row, the step cost against the first row's."""
-    ok = [r for r in rows if "failed" not in r]
-    if ok:
-        r0 = ok[0]
-        head = (f"Targets (the pressure issue): tank time mean within 1 %, tank-mean RMS at most 2 % and worst at most "
-                f"5 %, scatter at most 3 %, a step at most 1.2x the defaults'; Lobovsky's first peak at sensor 2 inside "
-                f"the measured band {r0['band'][0]:.2f}-{r0['band'][1]:.2f} (median {r0['median_p']:.2f} at t* "
-                f"{r0['median_t']:.2f}) and within 10 % in time; the levels within 0.1 H RMS.")
-    else:
-        head = "Every row failed."
-    lines = [head, "",
+    """The record's table: one line per row, the tank's step cost against the first row that ran it."""
+    lob = next((r["lobovsky"] for r in rows if "failed" not in r["lobovsky"]), None)
+    band = (f"the measured band {lob['band'][0]:.2f}-{lob['band'][1]:.2f} (median {lob['median_p']:.2f} at t* "
+            f"{lob['median_t']:.2f})") if lob else "the measured band"
+    lines = [f"Targets (the pressure issue): tank time mean within 1 %, tank-mean RMS at most 2 % and worst at most 5 %, "
+             f"scatter at most 3 %, a step at most 1.2x the defaults'; Lobovsky's first peak at sensor 2 inside {band} "
+             "and within 10 % in time; the levels within 0.1 H RMS.", "",
              "| setting | dam-break front error | wall s | tank time mean | tank-mean RMS | worst | scatter | tank step "
              "(cost) | Lobovsky peak p* | at t* (error) | in band | worst level RMS (H) | wall s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    first = ok[0]["tank_step_ms"] if ok else 1.0
+    first = next((r["tank"]["step_ms"] for r in rows if "failed" not in r["tank"]), 1.0)
     for r in rows:
-        if "failed" in r:
-            lines.append(f"| {r['label']} | failed: {r['failed'].replace('|', '/')} ||||||||||||")
-            continue
-        lines.append(f"| {r['label']} | {100 * r['front_err']:.1f} % | {r['dam_break_wall']:.0f} | "
-                     f"{100 * r['tank_time_mean']:+.2f} % | {100 * r['tank_tank_rms']:.2f} % | "
-                     f"{100 * r['tank_tank_worst']:.1f} % | {100 * r['tank_scatter_rms']:.2f} % | "
-                     f"{r['tank_step_ms']:.1f} ms ({r['tank_step_ms'] / first:.2f}x) | {r['peak_p']:.2f} | "
-                     f"{r['peak_t']:.2f} ({100 * r['peak_t_err']:+.0f} %) | {'yes' if r['peak_in_band'] else 'no'} | "
-                     f"{r['level_worst']:.3f} | {r['lobovsky_wall']:.0f} |")
+        lines.append("| " + " | ".join([r["label"], *_cells(r, first)]) + " |")
     return lines
 
 

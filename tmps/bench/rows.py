@@ -348,5 +348,5 @@ LOADS_ROWS = [("global defaults", {}),
               ("DPC, matrix, surface water at rho g d / 2", {"numerics": {"regularization": "dpc", **_MATRIX_SURFACE}}),
               ("DPC without the K&O collision, matrix, surface water at rho g d / 2",
                {"numerics": {"regularization": "dpc", "collision_distance": 0.0, **_MATRIX_SURFACE}}),
-              ("courant 0.4", {"numerics": {"courant": 0.4, "dt_max": 5e-3}}),
+              ("courant 0.4, dt_max 5 ms (the tradeoff's)", {"numerics": {"courant": 0.4, "dt_max": 5e-3}}),
               ("cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}})]
