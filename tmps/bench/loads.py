@@ -46,9 +46,9 @@ def loads_row(scenes: dict, label: str, over: dict) -> dict:
     (its first line), and the row's other scenes still run."""
     row = {"label": label}
 
-    def attempt(name, measure):
+    def attempt(name, scene_name, measure):
         try:
-            row[name] = measure(on_global_defaults(over, scenes[name].module))
+            row[name] = measure(on_global_defaults(over, scenes[scene_name].module))
         except TmpsError as err:  # a setting that blows up is a result too
             row[name] = {"failed": str(err).splitlines()[0][:90]}
 
@@ -64,9 +64,9 @@ def loads_row(scenes: dict, label: str, over: dict) -> dict:
                 "median_t": s["median_impact_t_star"], "level_worst": max(s["level_rms_error_H"].values()),
                 "wall": info["wall_s"]}
 
-    attempt("dam_break", dam_break)
-    attempt("tank", lambda o: noise(scenes["hydrostatic"], o, TANK_T_END))
-    attempt("lobovsky", lobovsky)
+    attempt("dam_break", "dam_break", dam_break)
+    attempt("tank", "hydrostatic", lambda o: noise(scenes["hydrostatic"], o, TANK_T_END))
+    attempt("lobovsky", "lobovsky", lobovsky)
     said = [f"{k} failed: {row[k]['failed']}" if "failed" in row[k] else k for k in ("dam_break", "tank", "lobovsky")]
     print(f"loads: {label}: " + "; ".join(said), file=sys.stderr, flush=True)
     return row
