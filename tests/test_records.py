@@ -31,6 +31,16 @@ def test_the_summary_is_made_anew_and_shows_only_the_latest_record(tmp_path):
     assert sorted(p.name for p in (tmp_path / "rec").iterdir()) == ["grid.json", "speed.json"]
 
 
+def test_the_summary_shows_a_long_table_s_first_rows_and_says_how_many_more(tmp_path):
+    # the summary is short; the record keeps every row
+    n = records.BRIEF_ROWS + 7
+    path = _write(tmp_path, "speed", "Speed", [(f"row {k}", "1.0") for k in range(n)])
+    text = (tmp_path / "B.md").read_text()
+    assert f"| row {records.BRIEF_ROWS - 1} |" in text and f"| row {records.BRIEF_ROWS} |" not in text
+    assert "(7 more rows in `speed.json`)" in text
+    assert len(json.loads(path.read_text())["figures"][0]["rows"]) == n
+
+
 def test_the_committed_records_make_a_summary_under_the_layout_limit():
     # BENCHMARKS.md is generated from benchmarks/*.json; the layout check allows it 40 KB
     text = records.summary_text(records.read_records(records.RESULTS))

@@ -8,7 +8,8 @@ one setting (on the global defaults) through three scenes in turn, in this proce
   against Martin & Moyce, and the run's wall time;
 - the resting tank ``hydrostatic --preset ci`` (d = 1 cm) to 1.5 s, measured as
   ``tmps bench pressure`` does (:func:`tmps.bench.pressure.noise`): the time mean, the RMS and
-  worst of the tank-mean error frame by frame, the per-particle scatter, and a step's cost;
+  worst of the tank-mean error frame by frame (h from the initial surface, and from each frame's
+  own free surface), the per-particle scatter, and a step's cost;
 - Lobovsky et al.'s tank ``lobovsky --preset ci`` (H/d = 30): sensor 2's first impact peak (p*,
   t*) against the measured median and 2.5-97.5 % band, the largest of the four level probes'
   RMS errors up to t* = 7 (in H), and the run's wall time.
@@ -79,7 +80,9 @@ def _cells(r: dict, first_step: float) -> list[str]:
     out += [f"failed: {db['failed'].replace('|', '/')}", ""] if "failed" in db else \
         [f"{100 * db['front_err']:.1f} %", f"{db['wall']:.0f}"]
     out += [f"failed: {tank['failed'].replace('|', '/')}", "", "", "", ""] if "failed" in tank else \
-        [f"{100 * tank['time_mean']:+.2f} %", f"{100 * tank['tank_rms']:.2f} %", f"{100 * tank['tank_worst']:.1f} %",
+        [f"{100 * tank['time_mean']:+.2f} % ({100 * tank['time_mean_own_surface']:+.2f})",
+         f"{100 * tank['tank_rms']:.2f} % ({100 * tank['tank_rms_own_surface']:.2f})",
+         f"{100 * tank['tank_worst']:.1f} % ({100 * tank['tank_worst_own_surface']:.1f})",
          f"{100 * tank['scatter_rms']:.2f} %", f"{tank['step_ms']:.1f} ms ({tank['step_ms'] / first_step:.2f}x)"]
     out += [f"failed: {lob['failed'].replace('|', '/')}", "", "", "", ""] if "failed" in lob else \
         [f"{lob['peak_p']:.2f}", f"{lob['peak_t']:.2f} ({100 * lob['peak_t_err']:+.0f} %)",
@@ -94,7 +97,9 @@ def table(rows: list[dict]) -> list[str]:
             f"{lob['median_t']:.2f})") if lob else "the measured band"
     lines = [f"Targets (the pressure issue): tank time mean within 1 %, tank-mean RMS at most 2 % and worst at most 5 %, "
              f"scatter at most 3 %, a step at most 1.2x the defaults'; Lobovsky's first peak at sensor 2 inside {band} "
-             "and within 10 % in time; the levels within 0.1 H RMS.", "",
+             "and within 10 % in time; the levels within 0.1 H RMS. The tank's mean, RMS and worst read h from the "
+             "initial surface (the issue's) and, in brackets, from each frame's own free surface "
+             "(`tmps/bench/pressure.py`).", "",
              "| setting | dam-break front error | wall s | tank time mean | tank-mean RMS | worst | scatter | tank step "
              "(cost) | Lobovsky peak p* | at t* (error) | in band | worst level RMS (H) | wall s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -124,15 +124,30 @@ def read_records(results=RESULTS) -> list[dict]:
 BRIEF_CHARS = 250
 
 
+#: a table of a record longer than this many rows shows its first ones in the summary
+BRIEF_ROWS = 35
+
+
 def brief(text: list[str], name: str) -> list[str]:
-    """A record's text for the summary: its tables whole, each other paragraph cut at
-    :data:`BRIEF_CHARS` with a pointer to the record."""
-    out = []
+    """A record's text for the summary: each table's first :data:`BRIEF_ROWS` rows, each other
+    paragraph cut at :data:`BRIEF_CHARS`, with a pointer to the record for what was left out."""
+    out, rows, left = [], 0, 0
     for line in text:
-        if not line.startswith("|") and len(line) > BRIEF_CHARS:
-            cut = line[:BRIEF_CHARS].rsplit(" ", 1)[0]
-            line = f"{cut} ... (whole in `{name}.json`)"
+        if line.startswith("|"):
+            rows += 1
+            if rows > BRIEF_ROWS + 2:  # the header and its rule are not rows
+                left += 1
+                continue
+        else:
+            if left:
+                out.append(f"({left} more rows in `{name}.json`)")
+            rows, left = 0, 0
+            if len(line) > BRIEF_CHARS:
+                cut = line[:BRIEF_CHARS].rsplit(" ", 1)[0]
+                line = f"{cut} ... (whole in `{name}.json`)"
         out.append(line)
+    if left:
+        out.append(f"({left} more rows in `{name}.json`)")
     return out
 
 
