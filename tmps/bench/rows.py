@@ -339,14 +339,16 @@ PRESSURE_ROWS = [("global defaults", {}),
 
 _MATRIX_SURFACE = {"gradient": "pmin_corrected", "surface_pressure": "half_spacing"}
 #: (label, overrides by section on the global defaults) of ``tmps bench loads``: the defaults, the
-#: best pressure settings of ``tmps bench pressure`` with and without the K&O collision (DPC's own
-#: bounce covers the close pairs), and the two accuracy-keeping speed-ups of the tradeoff
+#: best pressure settings of ``tmps bench pressure`` (one also without the K&O collision, which
+#: DPC's own bounce of close pairs may make idle), and the two accuracy-keeping speed-ups of the
+#: tradeoff
 LOADS_ROWS = [("global defaults", {}),
               ("p_min gradient with the corrective matrix, surface water at rho g d / 2", {"numerics": _MATRIX_SURFACE}),
               ("DPC", {"numerics": {"regularization": "dpc"}}),
-              ("DPC without the K&O collision", {"numerics": {"regularization": "dpc", "collision_distance": 0.0}}),
               ("DPC, matrix, surface water at rho g d / 2", {"numerics": {"regularization": "dpc", **_MATRIX_SURFACE}}),
               ("DPC without the K&O collision, matrix, surface water at rho g d / 2",
                {"numerics": {"regularization": "dpc", "collision_distance": 0.0, **_MATRIX_SURFACE}}),
+              ("DPC with floor 0.25, matrix, surface water at rho g d / 2",
+               {"numerics": {"regularization": "dpc", "dpc_floor": 0.25, **_MATRIX_SURFACE}}),
               ("courant 0.4, dt_max 5 ms (the tradeoff's)", {"numerics": {"courant": 0.4, "dt_max": 5e-3}}),
               ("cg_tol 1e-3", {"numerics": {"cg_tol": 1e-3}})]
