@@ -15,8 +15,8 @@ one setting (on the global defaults) through three scenes in turn, in this proce
   RMS errors up to t* = 7 (in H), and the run's wall time.
 
 The first impact is a splash: at one setting (DPC) its peak read 1.48, 1.56 and 1.86 p* at
-gamma 0.009, 0.010 and 0.011, so one row's peak reads to about 0.4 p*. Wall times include the kernels'
-compilation; compare them only within one record.
+gamma 0.009, 0.010 and 0.011, so one row's peak reads to about 0.4 p*. Wall times include the
+kernels' compilation; compare them only within one record.
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ def loads_row(scenes: dict, label: str, over: dict) -> dict:
 
 
 def _cells(r: dict, first_step: float) -> list[str]:
-    """The table's cells of one row: four for the dam break, six for the tank, five for Lobovsky."""
+    """The table's cells of one row: two for the dam break, five for the tank, five for Lobovsky."""
     out = []
     db, tank, lob = r["dam_break"], r["tank"], r["lobovsky"]
     out += [f"failed: {db['failed'].replace('|', '/')}", ""] if "failed" in db else \

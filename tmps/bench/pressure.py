@@ -53,7 +53,7 @@ def noise(sc, over: dict, t_end: float) -> dict:
             steps += 1
             if sim.t >= due - 1e-9:
                 due += EVERY
-                a = sim.particles.to_numpy(("x", "p", "kind", "nd", "surface"))
+                a = sim.particles.to_numpy(("x", "p", "kind", "nd"))
                 h = H - a["x"][:, 2]
                 water = a["kind"] == Kind.FLUID
                 deep = water & (h > DEEP * d)
@@ -62,8 +62,7 @@ def noise(sc, over: dict, t_end: float) -> dict:
                 bulk.append(a["nd"][deep & (a["x"][:, 2] > DEEP * d)].mean() / sim.derived.n0)
                 e = a["p"][deep] / (rho * g * h[deep]) - 1.0
                 means.append(float(e.mean()))
-                flagged = water & (a["surface"] == 1) & (a["x"][:, 2] > 0.5 * H)
-                z_f = (a["x"][flagged, 2].mean() if flagged.any() else a["x"][water, 2].max()) + 0.5 * d
+                z_f = sc.module.profile(sim)["z_surface"]  # the scene's own free surface
                 own.append(float(np.mean(a["p"][deep] / (rho * g * (z_f - a["x"][deep, 2])) - 1.0)))
                 scatter.append(float(np.sqrt(np.mean((e - e.mean()) ** 2))))
     m, o = np.array(means), np.array(own)
