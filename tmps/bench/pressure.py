@@ -10,11 +10,11 @@ another in this process). No averaging of the pressure itself: each frame is one
 Beside them, what the water's arrangement does over the same frames: how far the two top layers'
 mean height sits below the lattice's (the column's settling, in d) and the mean number density
 of the water deeper than 3 d and 3 d above the floor, over n0. And the same mean, RMS and worst
-with h from each frame's own free surface instead of H, as the ``hydrostatic`` scene reads it:
-z_f = the mean height of the water flagged free-surface + d/2. The column's top layers sink into
-the gaps of the ones below (a rearrangement of the lattice, not a compression: the deep water
-keeps n0), so z_f falls below H and the pressure follows z_f; the issue's figure is the first,
-against H.
+over the same particles with h from each frame's own free surface instead of H, as the
+``hydrostatic`` scene reads it: z_f = the mean height of the water flagged free-surface + d/2.
+The column's top layers sink into the gaps of the ones below (a rearrangement of the lattice,
+not a compression: the deep water keeps n0), so z_f falls below H and the pressure follows z_f;
+the issue's figure is the first, against H.
 """
 
 from __future__ import annotations
